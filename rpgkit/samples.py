@@ -7,6 +7,7 @@ joined by a C2-continuous quintic blend so velocities and accelerations are smoo
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from rpgkit.motionlib import RobotMotion
@@ -57,24 +58,74 @@ def keyframed_motion(keyframes, fps: float = 30.0, skill: str = "punch", variant
     s = _quintic((t - times[seg]) / (times[seg + 1] - times[seg]))
     joint_pos = poses[seg] + s[:, None] * (poses[seg + 1] - poses[seg])
     joint_pos = np.clip(joint_pos, robot.joint_lower, robot.joint_upper)
+    root_pos, root_quat, joint_pos = _balance_on_planted_feet(robot, joint_pos)
     T = len(t)
-    root_pos = np.tile([0.0, 0.0, 0.0], (T, 1))
-    root_quat = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
-    motion = RobotMotion(fps=fps, robot=variant, joint_names=robot.joint_names, joint_pos=joint_pos,
-                         root_pos=root_pos, root_quat=root_quat, contact=np.ones((T, 2)), skill=skill,
-                         source="rpgkit keyframed sample")
-    # Put the soles on the floor: lift the root by the lowest foot-sole height at frame 0.
-    motion = motion.with_bodies()
-    names = motion.body_names
-    feet = [names.index("left_ankle_roll_link"), names.index("right_ankle_roll_link")]
-    from rpgkit.robot.model import FOOT_SPHERE_RADIUS
-
-    sole_below_ankle = 0.03 + FOOT_SPHERE_RADIUS  # URDF foot contact points sit 3 cm below the ankle roll frame
-    lift = sole_below_ankle - motion.body_pos_w[0, feet, 2].min()
-    root_pos[:, 2] += lift
     return RobotMotion(fps=fps, robot=variant, joint_names=robot.joint_names, joint_pos=joint_pos,
                        root_pos=root_pos, root_quat=root_quat, contact=np.ones((T, 2)), skill=skill,
                        source="rpgkit keyframed sample").with_bodies()
+
+
+def _balance_on_planted_feet(robot, joint_pos: np.ndarray, iters: int = 4):
+    """Keep the whole-body CoM over the feet while the arms move, with both feet planted.
+
+    Moving the arms forward shifts the CoM by several cm, which tips a PD-held robot onto its toes.
+    Per frame, both ankle pitches get the offset that puts the CoM back at its frame-0 x (solved by
+    secant steps), and the root pose is recomputed from the planted left foot so neither foot moves.
+    Returns (root_pos (T,3), root_quat (T,4) wxyz, joint_pos (T,J)).
+    """
+    from scipy.spatial.transform import Rotation
+
+    from rpgkit.robot.model import FOOT_SPHERE_RADIUS
+
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    idx = robot.mj_indices()
+    foot = idx.foot_body[0]
+    ankles = [robot.joint_index("left_ankle_pitch_joint"), robot.joint_index("right_ankle_pitch_joint")]
+
+    def root_and_com(q):
+        # FK with the root at the origin gives the foot pose and CoM in the root frame.
+        d.qpos[:] = 0
+        d.qpos[3] = 1.0
+        d.qpos[idx.qpos] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        r_foot = Rotation.from_quat(d.xquat[foot], scalar_first=True)
+        r_root = r_foot_w * r_foot.inv()
+        p_root = p_foot_w - r_root.apply(d.xpos[foot])
+        return p_root, r_root, p_root + r_root.apply(d.subtree_com[1])
+
+    # World pose of the planted foot: flat, sole on z = 0, as in the default pose.
+    d.qpos[:] = 0
+    d.qpos[3] = 1.0
+    d.qpos[idx.qpos] = joint_pos[0]
+    mujoco.mj_kinematics(m, d)
+    r_foot_w = Rotation.from_quat(d.xquat[foot], scalar_first=True)
+    p_foot_w = d.xpos[foot] - d.xpos[1]
+    p_foot_w[2] = 0.03 + FOOT_SPHERE_RADIUS  # contact points sit 3 cm below the ankle-roll frame
+    target_x = root_and_com(joint_pos[0])[2][0]
+
+    T = len(joint_pos)
+    out_q = joint_pos.copy()
+    root_pos = np.empty((T, 3))
+    root_quat = np.empty((T, 4))
+    for t in range(T):
+        q = joint_pos[t].copy()
+        deltas, errors = [0.0, 0.05], []
+        for k in range(iters + 2):
+            q[ankles] = joint_pos[t, ankles] + deltas[k]
+            errors.append(root_and_com(q)[2][0] - target_x)
+            if k >= 1:
+                slope = (errors[k] - errors[k - 1]) / (deltas[k] - deltas[k - 1] + 1e-12)
+                if abs(errors[k]) < 1e-5 or abs(slope) < 1e-9:
+                    break
+                deltas.append(deltas[k] - errors[k] / slope)
+        q[ankles] = np.clip(q[ankles], robot.joint_lower[ankles], robot.joint_upper[ankles])
+        p_root, r_root, _ = root_and_com(q)
+        out_q[t] = q
+        root_pos[t] = p_root
+        root_quat[t] = r_root.as_quat(scalar_first=True)
+    return root_pos, root_quat, out_q
 
 
 def punch_sample() -> RobotMotion:

@@ -109,7 +109,8 @@ def validate_fields(m: RobotMotion, path: object) -> None:
     valid = g1.joint_names(m.robot)
     unknown = [n for n in m.joint_names if n not in valid]
     if unknown:
-        raise MotionFormatError(path, "joint_names", f"unknown joints {unknown}; valid joints of {m.robot}: {list(valid)}")
+        raise MotionFormatError(path, "joint_names",
+                                f"unknown joints {unknown}; valid joints of {m.robot}: {list(valid)}")
     if sorted(m.joint_names) != sorted(valid):
         missing = [n for n in valid if n not in m.joint_names]
         raise MotionFormatError(path, "joint_names", f"missing joints {missing} for {m.robot}")
@@ -135,11 +136,14 @@ def validate_fields(m: RobotMotion, path: object) -> None:
     norms = np.linalg.norm(m.root_quat, axis=1)
     if np.any(np.abs(norms - 1.0) > 1e-3):
         i = int(np.argmax(np.abs(norms - 1.0)))
-        raise MotionFormatError(path, "root_quat", f"quaternions must have unit norm; frame {i} has norm {norms[i]:.4f}")
+        raise MotionFormatError(path, "root_quat",
+                                f"quaternions must have unit norm; frame {i} has norm {norms[i]:.4f}")
     if np.abs(m.joint_pos).max() > 2 * np.pi:
-        raise MotionFormatError(path, "joint_pos", f"values up to {np.abs(m.joint_pos).max():.1f}: expected radians, not degrees")
+        raise MotionFormatError(path, "joint_pos",
+                                f"values up to {np.abs(m.joint_pos).max():.1f}: expected radians, not degrees")
     if np.abs(m.root_pos[:, 2]).max() > 10:
-        raise MotionFormatError(path, "root_pos", f"root height up to {np.abs(m.root_pos[:, 2]).max():.1f}: expected metres")
+        raise MotionFormatError(path, "root_pos",
+                                f"root height up to {np.abs(m.root_pos[:, 2]).max():.1f}: expected metres")
 
 
 def reorder_joints(values: np.ndarray, names: tuple[str, ...] | list[str], target: tuple[str, ...],
@@ -171,7 +175,8 @@ def load_motion(path: str | os.PathLike) -> RobotMotion:
             raise MotionFormatError(path, missing[0], f"required field missing (file has {sorted(z.files)})")
         version = int(z["schema_version"]) if "schema_version" in z.files else SCHEMA_VERSION
         if version > SCHEMA_VERSION:
-            raise MotionFormatError(path, "schema_version", f"version {version} is newer than this rpgkit ({SCHEMA_VERSION})")
+            raise MotionFormatError(path, "schema_version",
+                                    f"version {version} is newer than this rpgkit ({SCHEMA_VERSION})")
         get = lambda k: np.asarray(z[k], dtype=np.float64) if k in z.files else None  # noqa: E731
         motion = RobotMotion(
             fps=float(z["fps"].reshape(-1)[0]),
