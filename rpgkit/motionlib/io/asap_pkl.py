@@ -45,7 +45,9 @@ def read_asap_pkl(path: str | os.PathLike) -> list[RobotMotion]:
         T = dof.shape[0]
         root_pos = field_array(clip, "root_trans_offset", path, ndim=2, last=(3,), where=where)
         root_xyzw = field_array(clip, "root_rot", path, ndim=2, last=(4,), where=where)
-        contact = field_array(clip, "contact_mask", path, ndim=2, last=(2,), where=where) if "contact_mask" in clip else None
+        contact = None
+        if "contact_mask" in clip:
+            contact = field_array(clip, "contact_mask", path, ndim=2, last=(2,), where=where)
         if "fps" not in clip:
             raise MotionFormatError(path, f"{where}fps", "required field missing")
         meta = {"key": str(key)}
