@@ -1,0 +1,52 @@
+"""``rpgkit eval``: sim2sim evaluation of methods on skills, printing the paper's Tables I-III."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from rpgkit.commands._common import user_errors
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("eval")
+    def eval_(
+        method: list[str] = typer.Option(..., "--method", help="NAME=POLICY[,POLICY...]: one policy per skill "
+                                         "(hard switching) or one for all; POLICY is asap:PATH, PATH.onnx, "
+                                         "PATH.pt, zero or hold. Repeatable."),
+        motions: Path = typer.Option(..., help="Reference clips: a motion file, a folder, or a YAML/JSON "
+                                     "manifest {skills: [{name, motion}]}."),
+        table: str = typer.Option("tracking", help="tracking (Table I), success (II), smoothness (III) or all."),
+        n: int = typer.Option(20, help="Transition trials per skill pair."),
+        seed: int = typer.Option(0, help="Seed of the random switch times (and observation noise)."),
+        sim_dt: float = typer.Option(0.001, help="Physics step [s]."),
+        obs_noise: float = typer.Option(0.0, help="Observation noise level (1 = HumanoidVerse training noise)."),
+        delay: float = typer.Option(0.0, help="Control delay [s]."),
+        friction: float = typer.Option(1.0, help="Floor/foot sliding friction."),
+        init: str = typer.Option("reference", help="Initial state: reference or default."),
+        json_out: Path | None = typer.Option(None, "--json", help="Write the results as JSON."),
+        md_out: Path | None = typer.Option(None, "--md", help="Write the tables as Markdown."),
+        video: Path | None = typer.Option(None, help="Record the tracking rollouts to this MP4."),
+        plots: Path | None = typer.Option(None, help="Folder for tracking (and gating-weight) plots."),
+    ) -> None:
+        """Run the sim2sim evaluator (own PD loop, its own sim rate) and print the paper's tables."""
+        with user_errors():
+            from rich.console import Console
+            from rich.progress import Progress
+
+            from rpgkit.deploy import run_eval
+
+            console = Console(width=max(Console().width, 120))
+            with Progress(console=console, transient=True) as bar:
+                task = bar.add_task("evaluating", total=None)
+                result = run_eval(
+                    methods=method, motions=motions, table=table, n=n, seed=seed, sim_dt=sim_dt,
+                    obs_noise=obs_noise, control_delay=delay, friction=friction, init=init, json_out=json_out,
+                    md_out=md_out, video=video, plots=plots,
+                    progress=lambda msg: bar.update(task, description=msg),
+                )
+            for t in result.tables:
+                console.print(t)
+            for p in result.written:
+                console.print(f"wrote {p}")

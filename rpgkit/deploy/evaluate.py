@@ -1,0 +1,306 @@
+"""The paper's three experiments over a set of methods: tracking (Table I), transition success (Table II)
+and transition smoothness (Table III), plus the skill list (``--motions``) and method specs (``--method``).
+
+A *method* is a name and either one policy per skill (hard switching between separately trained
+experts: the paper's baseline) or a single policy that serves every skill (an RPG gating bundle).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rpgkit.deploy import metrics
+from rpgkit.deploy.policy import Policy, SwitchingPolicy, load_policy
+from rpgkit.deploy.reference import ReferenceClip, load_reference
+from rpgkit.deploy.sim2sim import Rollout, Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.errors import RpgkitError
+
+MOTION_SUFFIXES = (".npz", ".pkl")
+MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+@dataclass(frozen=True)
+class Skill:
+    """A skill of the evaluation: its name (table label) and reference clip file."""
+
+    name: str
+    path: Path
+
+
+def skill_name_from_path(path: Path) -> str:
+    """A short label from a file name: ``..._video_kick_level1_filter_amass.pkl`` -> ``kick_level1``."""
+    stem = path.stem
+    if "video_" in stem:
+        stem = stem.split("video_", 1)[1]
+    return stem.removesuffix("_filter_amass")
+
+
+def load_skills(spec: str | Path) -> list[Skill]:
+    """Skills from a motion file, a folder of motion files (sorted), or a manifest.
+
+    A manifest (YAML or JSON) is ``{skills: [{name: kick, motion: path}, ...]}``; environment variables
+    in paths are expanded (``${RPGKIT_DATA}/asap/g1/...``) and relative paths are resolved against the
+    manifest's folder. The order is the manifest order.
+    """
+    path = Path(spec)
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix in MOTION_SUFFIXES)
+        if not files:
+            raise RpgkitError(f"{path}: no motion files ({', '.join(MOTION_SUFFIXES)}) in this folder")
+        return [Skill(skill_name_from_path(p), p) for p in files]
+    if not path.is_file():
+        raise RpgkitError(f"{path}: not found; --motions takes a motion file, a folder or a manifest")
+    if path.suffix in MOTION_SUFFIXES:
+        return [Skill(skill_name_from_path(path), path)]
+    if path.suffix not in MANIFEST_SUFFIXES:
+        raise RpgkitError(f"{path}: unsupported --motions file; expected {MOTION_SUFFIXES + MANIFEST_SUFFIXES}")
+    import yaml
+
+    try:
+        doc = yaml.safe_load(path.read_text())  # JSON is YAML
+    except yaml.YAMLError as exc:
+        raise RpgkitError(f"{path}: not valid YAML/JSON ({exc})") from None
+    entries = doc.get("skills") if isinstance(doc, dict) else None
+    if not isinstance(entries, list) or not entries:
+        raise RpgkitError(f"{path}: field 'skills' must be a non-empty list of {{name, motion}}")
+    skills = []
+    for i, e in enumerate(entries):
+        if not isinstance(e, dict) or "motion" not in e:
+            raise RpgkitError(f"{path}: skills[{i}] needs a 'motion' path (and optionally a 'name')")
+        p = Path(os.path.expandvars(str(e["motion"])))
+        p = p if p.is_absolute() else path.parent / p
+        if not p.is_file():
+            raise RpgkitError(f"{path}: skills[{i}].motion {p} not found")
+        skills.append(Skill(str(e.get("name") or skill_name_from_path(p)), p))
+    names = [s.name for s in skills]
+    if len(set(names)) != len(names):
+        raise RpgkitError(f"{path}: skill names must be unique, got {names}")
+    return skills
+
+
+@dataclass
+class Method:
+    """A named controller: ``policy`` serves every skill (a switching baseline or a gating bundle)."""
+
+    name: str
+    policy: Policy
+    specs: tuple[str, ...]
+
+
+def parse_method(text: str, num_skills: int, policy_loader: Callable[[str], Policy] = load_policy) -> Method:
+    """``NAME=POLICY[,POLICY...]``: one policy per skill (hard switching) or one for all skills."""
+    if "=" not in text:
+        raise RpgkitError(f"--method {text!r}: expected NAME=POLICY[,POLICY...]")
+    name, rest = text.split("=", 1)
+    specs = tuple(s.strip() for s in rest.split(",") if s.strip())
+    if not name or not specs:
+        raise RpgkitError(f"--method {text!r}: expected NAME=POLICY[,POLICY...]")
+    if len(specs) not in (1, num_skills):
+        raise RpgkitError(
+            f"--method {name}: {len(specs)} policies for {num_skills} skills; give one per skill (in "
+            "--motions order) or a single policy for all skills"
+        )
+    policies = [policy_loader(s) for s in specs]
+    # One policy serves every skill (a gating bundle or a skill-agnostic policy); several are switched.
+    policy = policies[0] if len(policies) == 1 else SwitchingPolicy(policies, name=name)
+    return Method(name, policy, specs)
+
+
+@dataclass
+class Evaluation:
+    """Results of one ``rpgkit eval`` run; ``to_json()`` is the documented layout."""
+
+    skills: list[str]
+    config: Sim2SimConfig
+    n: int
+    seed: int
+    tracking: dict
+    body: dict
+    success: dict
+    smoothness: dict
+    rollouts: dict  # (method, kind, a, b, trial) -> Rollout, kept for plots and videos
+
+    def to_json(self) -> dict:
+        out: dict = {}
+        if self.tracking:
+            out["tracking"] = self.tracking
+            out["body"] = self.body
+        if self.success:
+            out["success"] = self.success
+        if self.smoothness:
+            out["smoothness"] = self.smoothness
+        out.update(n=self.n, seed=self.seed, sim_dt=self.config.sim_dt, skills=self.skills,
+                   units={k: metrics.UNITS[k] for k in (*metrics.TRACKING_KEYS, *metrics.BODY_KEYS, "E_maccj")},
+                   config={"obs_noise": self.config.obs_noise, "control_delay": self.config.control_delay,
+                           "friction": self.config.friction, "init": self.config.init})
+        return out
+
+    def save_json(self, path: str | Path) -> Path:
+        from rpgkit.deploy.tables import atomic_write_text
+
+        return atomic_write_text(path, json.dumps(_finite(self.to_json()), indent=2) + "\n")
+
+
+def _finite(x):
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def switch_times(rng: np.random.Generator, duration_a: float, n: int, window: tuple[float, float]) -> np.ndarray:
+    """``n`` seeded switch times [s], uniform in ``window`` (fractions) of skill a's clip, on the 50 Hz grid."""
+    lo, hi = window
+    t = rng.uniform(lo * duration_a, hi * duration_a, size=n)
+    return np.maximum(np.round(t / 0.02) * 0.02, 0.02)
+
+
+def evaluate(
+    methods: list[Method],
+    skills: list[Skill],
+    tables: tuple[str, ...] = ("tracking",),
+    config: Sim2SimConfig = Sim2SimConfig(),
+    n: int = 20,
+    seed: int = 0,
+    switch_window: tuple[float, float] = (0.2, 0.8),
+    progress: Callable[[str], None] | None = None,
+    keep_rollouts: bool = True,
+    recorder_factory: Callable[[str], Callable] | None = None,
+) -> Evaluation:
+    """Run the experiments behind ``tables`` (``tracking``, ``success``, ``smoothness``) for every method.
+
+    Tracking runs each skill's clip alone (one rollout; the runner is deterministic without noise).
+    Success and smoothness share the transition rollouts: for every pair (a, b), ``n`` trials start a
+    and switch to b at seeded random times in ``switch_window`` of a's clip, then run b to its end.
+    """
+    clips = [ReferenceClip(load_reference(s.path), name=s.name) for s in skills]
+    names = [s.name for s in skills]
+    runner = Sim2SimRunner(clips, config)
+    tracking: dict = {}
+    body: dict = {}
+    success: dict = {}
+    smooth: dict = {}
+    rollouts: dict = {}
+    say = progress or (lambda _msg: None)
+    for m in methods:
+        if "tracking" in tables:
+            tracking[m.name], body[m.name] = {}, {}
+            for k, name in enumerate(names):
+                say(f"{m.name}: tracking {name}")
+                rec = recorder_factory(f"{m.name} {name}") if recorder_factory else None
+                r = runner.run(m.policy, Schedule((k,)), recorder=rec)
+                tracking[m.name][name] = metrics.tracking_metrics(r)
+                body[m.name][name] = metrics.body_metrics(r)
+                if keep_rollouts:
+                    rollouts[(m.name, "tracking", name, name, 0)] = r
+        if "success" in tables or "smoothness" in tables:
+            success[m.name], smooth[m.name] = {}, {}
+            rng = np.random.default_rng(seed)
+            for a, name_a in enumerate(names):
+                success[m.name][name_a], smooth[m.name][name_a] = {}, {}
+                for b, name_b in enumerate(names):
+                    times = switch_times(rng, clips[a].duration, n, switch_window)
+                    rs: list[Rollout] = []
+                    for i, ts in enumerate(times):
+                        say(f"{m.name}: {name_a} -> {name_b} trial {i + 1}/{n}")
+                        r = runner.run(m.policy, Schedule((a, b), (float(ts),)))
+                        rs.append(r)
+                        if keep_rollouts and i == 0:
+                            rollouts[(m.name, "transition", name_a, name_b, i)] = r
+                    success[m.name][name_a][name_b] = metrics.success_rate(rs)
+                    vals = [metrics.transition_smoothness(r) for r in rs]
+                    vals = [v for v in vals if np.isfinite(v)]
+                    smooth[m.name][name_a][name_b] = float(np.mean(vals)) if vals else float("nan")
+    return Evaluation(names, config, n, seed, tracking, body,
+                      success if "success" in tables else {}, smooth if "smoothness" in tables else {},
+                      rollouts)
+
+
+@dataclass
+class EvalRun:
+    """What ``rpgkit eval`` shows and writes: the evaluation, its rich tables and the files written."""
+
+    evaluation: Evaluation
+    tables: list
+    written: list[Path]
+
+
+def run_eval(
+    methods: list[str],
+    motions: str | Path,
+    table: str = "tracking",
+    n: int = 20,
+    seed: int = 0,
+    sim_dt: float = 0.001,
+    obs_noise: float = 0.0,
+    control_delay: float = 0.0,
+    friction: float = 1.0,
+    init: str = "reference",
+    json_out: str | Path | None = None,
+    md_out: str | Path | None = None,
+    video: str | Path | None = None,
+    plots: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> EvalRun:
+    """The whole ``rpgkit eval`` command: parse specs, run the experiments, render and write outputs."""
+    from rpgkit.deploy import tables as tables_mod
+
+    valid = (*tables_mod.TABLE_NAMES, "all")
+    if table not in valid:
+        raise RpgkitError(f"unknown table {table!r}; valid tables: {list(valid)}")
+    if n < 1:
+        raise RpgkitError(f"--n must be >= 1, got {n}")
+    names = tables_mod.TABLE_NAMES if table == "all" else (table,)
+    skills = load_skills(motions)
+    parsed = [parse_method(m, len(skills)) for m in methods]
+    if len({m.name for m in parsed}) != len(parsed):
+        raise RpgkitError(f"--method names must be unique, got {[m.name for m in parsed]}")
+    config = Sim2SimConfig(sim_dt=sim_dt, obs_noise=obs_noise, control_delay=control_delay, friction=friction,
+                           init=init, seed=seed)
+    recorder = None
+    if video is not None:
+        from rpgkit.deploy.video import RolloutVideo
+
+        recorder = RolloutVideo(video)
+    ev = evaluate(parsed, skills, names, config, n=n, seed=seed, progress=progress,
+                  recorder_factory=recorder.recorder if recorder is not None and "tracking" in names else None)
+    result = ev.to_json()
+    written: list[Path] = []
+    if json_out is not None:
+        written.append(ev.save_json(json_out))
+    if md_out is not None:
+        written.append(tables_mod.atomic_write_text(md_out, tables_mod.markdown_report(result, names)))
+    if recorder is not None and (p := recorder.write()) is not None:
+        written.append(p)
+    if plots is not None:
+        written += write_plots(ev, plots)
+    return EvalRun(ev, [tables_mod.rich_table(result, t) for t in tables_mod.available_tables(result, names)],
+                   written)
+
+
+def write_plots(ev: Evaluation, folder: str | Path) -> list[Path]:
+    """A tracking plot per (method, skill) and a gating-weight plot per rollout that has gate weights."""
+    from rpgkit.deploy.plots import plot_gating, plot_tracking
+    from rpgkit.robot import g1
+
+    folder = Path(folder)
+    out = []
+    for (method, kind, a, b, _i), r in ev.rollouts.items():
+        stem = f"{method}_{a}" if kind == "tracking" else f"{method}_{a}_to_{b}"
+        stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem)
+        if kind == "tracking":
+            out.append(plot_tracking(r, folder / f"tracking_{stem}.png", g1.joint_names(ev.config.variant),
+                                     title=f"{method}: {a}" + (" (fell)" if r.fell else "")))
+        if "gate_weights" in r.arrays:
+            out.append(plot_gating(r, folder / f"gating_{stem}.png", tuple(ev.skills),
+                                   title=f"{method}: {a} -> {b}"))
+    return out

@@ -1,0 +1,104 @@
+"""Figures of an evaluation: joint tracking against the reference, and gating weights over time.
+
+Both write PNGs with matplotlib's Agg backend (no display needed) through a temp file + rename.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+# Joints shown by default in a tracking plot: the ones a kick or jump moves most.
+DEFAULT_PLOT_JOINTS = ("left_hip_pitch_joint", "left_knee_joint", "right_hip_pitch_joint", "right_knee_joint",
+                       "waist_yaw_joint", "waist_pitch_joint", "left_shoulder_pitch_joint", "right_elbow_joint")
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    return path
+
+
+def _switch_lines(ax, rollout) -> None:
+    for ts in rollout.schedule.switch_times:
+        if ts <= rollout.arrays["time"][-1]:
+            ax.axvline(ts, color="k", ls="--", lw=0.8)
+    if rollout.fall_time is not None:
+        ax.axvline(rollout.fall_time, color="r", lw=1.2)
+
+
+def plot_tracking(rollout, path: str | Path, joint_names: tuple[str, ...], title: str = "",
+                  joints: tuple[str, ...] = DEFAULT_PLOT_JOINTS) -> Path:
+    """Robot vs reference angle of ``joints`` and the pelvis height over time, one panel each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = rollout.arrays
+    t = a["time"]
+    shown = [j for j in joints if j in joint_names]
+    n = len(shown) + 1
+    cols = 3
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.4 * rows), sharex=True, squeeze=False)
+    for ax, j in zip(axes.flat, shown, strict=False):
+        i = joint_names.index(j)
+        ax.plot(t, a["ref_joint_pos"][:, i], color="0.5", lw=1.5, label="reference")
+        ax.plot(t, a["joint_pos"][:, i], color="C0", lw=1.2, label="robot")
+        ax.plot(t, a["joint_target"][:, i], color="C1", lw=0.8, alpha=0.7, label="PD target")
+        ax.set_title(j.removesuffix("_joint"), fontsize=9)
+        ax.set_ylabel("rad", fontsize=8)
+        _switch_lines(ax, rollout)
+    ax = axes.flat[len(shown)]
+    ax.plot(t, a["ref_root_pos"][:, 2], color="0.5", lw=1.5, label="reference")
+    ax.plot(t, a["root_pos"][:, 2], color="C0", lw=1.2, label="robot")
+    ax.set_title("pelvis height", fontsize=9)
+    ax.set_ylabel("m", fontsize=8)
+    _switch_lines(ax, rollout)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    fig.suptitle(title or "joint tracking", fontsize=11)
+    return _save(fig, path)
+
+
+def plot_gating(rollout, path: str | Path, skill_names: tuple[str, ...] = (), title: str = "") -> Path:
+    """Gate weights over time: upper-body and lower-body panels (first / second N of the 2N outputs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = rollout.arrays.get("gate_weights")
+    if w is None:
+        raise ValueError("this rollout has no gate weights (the policy has no gate)")
+    t = rollout.arrays["time"]
+    n = w.shape[1] // 2
+    names = list(skill_names) + [f"expert {k}" for k in range(len(skill_names), n)]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 4.8), sharex=True)
+    for ax, part, off in zip(axes, ("upper body", "lower body"), (0, n), strict=True):
+        for k in range(n):
+            ax.plot(t, w[:, off + k], lw=1.3, label=names[k])
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_ylabel(f"{part} weight")
+        _switch_lines(ax, rollout)
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[1].set_xlabel("time [s]")
+    fig.suptitle(title or "gating weights", fontsize=11)
+    return _save(fig, path)

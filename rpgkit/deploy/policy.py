@@ -1,0 +1,258 @@
+"""The policy interface the sim2sim runner talks to, and the simple policies every evaluation needs.
+
+The runner never looks inside a policy. Each control step it hands over a :class:`PolicyInput` (the
+robot's measured state, the last action, the commanded skill and that skill's reference state) and
+gets back a :class:`PolicyOutput` (joint position targets, plus gate weights when a gate is inside).
+Each policy builds its own observation from the input and states its own PD gains, default pose and
+action scale in a :class:`ControlSpec`, read from its checkpoint or ONNX metadata.
+
+``load_policy(spec)`` turns a command-line string into a policy:
+
+- ``asap:PATH`` or an ``.onnx`` without rpgkit metadata: an ASAP/HumanoidVerse tracking expert
+  (380-value actor observation, :mod:`rpgkit.deploy.asap`);
+- an ``.onnx`` with rpgkit metadata, or a ``.pt`` rpgkit checkpoint: the rpgkit expert / gating policy
+  (:mod:`rpgkit.train` builds its observation);
+- ``zero``: action 0, i.e. hold the default pose with the training gains (falls without balance);
+- ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from rpgkit.deploy.reference import ReferenceState
+from rpgkit.errors import RpgkitError
+from rpgkit.robot import Robot, load_robot
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """How a policy's output becomes torques. Arrays (J,) in ``joint_names`` order.
+
+    Attributes:
+        joint_names: joint order of actions and targets.
+        kp: stiffness [N m/rad]; kd: damping [N m s/rad].
+        default_joint_pos: target at action 0 [rad].
+        action_scale: rad per unit action (target = default + scale * clip(action)).
+        control_dt: policy period [s] (0.02 = 50 Hz).
+        action_clip: actions are clipped to ``[-action_clip, action_clip]`` before scaling.
+    """
+
+    joint_names: tuple[str, ...]
+    kp: np.ndarray
+    kd: np.ndarray
+    default_joint_pos: np.ndarray
+    action_scale: float = 0.25
+    control_dt: float = 0.02
+    action_clip: float = 100.0
+
+    @staticmethod
+    def of_robot(robot: Robot, control_dt: float = 0.02, action_clip: float = 100.0) -> ControlSpec:
+        return ControlSpec(robot.joint_names, robot.kp.copy(), robot.kd.copy(), robot.default_joint_pos.copy(),
+                           float(robot.action_scale), control_dt, action_clip)
+
+    def joint_target(self, action: np.ndarray) -> np.ndarray:
+        """PD target [rad] of a raw action (J,)."""
+        return self.default_joint_pos + self.action_scale * np.clip(action, -self.action_clip, self.action_clip)
+
+
+@dataclass(frozen=True)
+class PolicyInput:
+    """What a policy may see at one control step. Robot joint order; rad, rad/s, m, m/s; quat wxyz.
+
+    Attributes:
+        time: seconds since the current skill started (the reference clock).
+        skill: index of the commanded skill (manifest order).
+        joint_pos, joint_vel: (J,) measured joint state (with observation noise when enabled).
+        root_pos: (3,) pelvis position in the world [m] (privileged in the real world).
+        root_quat: (4,) pelvis orientation, wxyz.
+        root_lin_vel_b: (3,) pelvis linear velocity in the pelvis frame [m/s].
+        root_ang_vel_b: (3,) pelvis angular velocity in the pelvis frame (gyro) [rad/s].
+        projected_gravity: (3,) unit gravity direction in the pelvis frame.
+        last_action: (J,) the raw action this policy returned last step (zeros after a reset).
+        reference: the commanded skill's reference at ``time`` (None for reference-free policies).
+        num_skills: how many skills the evaluation knows.
+        segment: index of the schedule segment (increments at every switch, also a -> a).
+    """
+
+    time: float
+    skill: int
+    joint_pos: np.ndarray
+    joint_vel: np.ndarray
+    root_pos: np.ndarray
+    root_quat: np.ndarray
+    root_lin_vel_b: np.ndarray
+    root_ang_vel_b: np.ndarray
+    projected_gravity: np.ndarray
+    last_action: np.ndarray
+    reference: ReferenceState | None = None
+    num_skills: int = 1
+    segment: int = 0
+
+
+@dataclass(frozen=True)
+class PolicyOutput:
+    """A policy's answer: raw action (J,), joint targets (J,) [rad], optional gate weights (2N,)."""
+
+    action: np.ndarray
+    joint_target: np.ndarray
+    gate_weights: np.ndarray | None = None
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """Anything the sim2sim runner can drive."""
+
+    name: str
+    control: ControlSpec
+
+    def reset(self) -> None:
+        """Forget observation history (called at the start of a rollout and when a skill starts)."""
+
+    def act(self, inp: PolicyInput) -> PolicyOutput:
+        """One control step."""
+
+
+class ZeroActionPolicy:
+    """Action 0 every step: the PD servos hold the default pose; there is no balance feedback."""
+
+    def __init__(self, robot: Robot | None = None) -> None:
+        robot = robot if robot is not None else load_robot("g1_23dof")
+        self.name = "zero"
+        self.control = ControlSpec.of_robot(robot)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, inp: PolicyInput) -> PolicyOutput:
+        a = np.zeros(len(self.control.joint_names))
+        return PolicyOutput(a, self.control.joint_target(a))
+
+
+class ReferenceHoldPolicy:
+    """Track the reference joint angles (default pose when there is none) with the stiff ``hold`` gains."""
+
+    def __init__(self, robot: Robot | None = None) -> None:
+        variant = robot.variant if robot is not None else "g1_23dof"
+        stiff = load_robot(variant, gains="hold")
+        self.name = "hold"
+        self.control = ControlSpec.of_robot(stiff)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, inp: PolicyInput) -> PolicyOutput:
+        c = self.control
+        target = inp.reference.joint_pos if inp.reference is not None else c.default_joint_pos
+        action = (target - c.default_joint_pos) / c.action_scale
+        return PolicyOutput(action, c.joint_target(action))
+
+
+@dataclass
+class SwitchingPolicy:
+    """The paper's baseline: one expert per skill, hard-switched on the skill command.
+
+    The expert of the commanded skill acts alone; at every switch (a new schedule segment, also from a
+    skill to itself) the new expert's observation history is reset: it starts cold, as a hard switch
+    on a robot would.
+    """
+
+    experts: list
+    name: str = "switch"
+    _active: int = field(default=-1, init=False)
+    _segment: int = field(default=-1, init=False)
+
+    def __post_init__(self) -> None:
+        if not self.experts:
+            raise RpgkitError("SwitchingPolicy needs at least one expert")
+        names = self.experts[0].control.joint_names
+        for e in self.experts[1:]:
+            if e.control.joint_names != names:
+                raise RpgkitError(f"experts {self.experts[0].name!r} and {e.name!r} use different joint orders")
+
+    @property
+    def control(self) -> ControlSpec:
+        return self.experts[max(self._active, 0)].control
+
+    def reset(self) -> None:
+        self._active = -1
+        self._segment = -1
+
+    def act(self, inp: PolicyInput) -> PolicyOutput:
+        if len(self.experts) > 1 and inp.skill >= len(self.experts):
+            raise RpgkitError(f"{self.name}: skill {inp.skill} commanded but only {len(self.experts)} experts")
+        k = min(inp.skill, len(self.experts) - 1)
+        if k != self._active or inp.segment != self._segment:
+            self.experts[k].reset()
+            self._active, self._segment = k, inp.segment
+        return self.experts[k].act(inp)
+
+
+def _onnx_metadata(path: Path) -> dict[str, str]:
+    import onnx
+
+    try:
+        model = onnx.load(str(path), load_external_data=False)
+    except Exception as exc:
+        raise RpgkitError(f"{path}: not a readable ONNX model ({exc.__class__.__name__}: {exc})") from None
+    return {p.key: p.value for p in model.metadata_props}
+
+
+BUILTIN_POLICIES = ("zero", "hold")
+
+
+def load_policy(spec: str, robot: Robot | None = None) -> Policy:
+    """A policy from a command-line spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt``, ``zero`` or ``hold``."""
+    robot = robot if robot is not None else load_robot("g1_23dof")
+    if spec == "zero":
+        return ZeroActionPolicy(robot)
+    if spec == "hold":
+        return ReferenceHoldPolicy(robot)
+    force_asap = spec.startswith("asap:")
+    path = Path(spec.removeprefix("asap:"))
+    if not path.is_file():
+        raise RpgkitError(
+            f"policy {spec!r}: file {path} not found; expected asap:PATH, PATH.onnx, PATH.pt or one of "
+            f"{list(BUILTIN_POLICIES)}"
+        )
+    if path.suffix == ".onnx":
+        meta = {} if force_asap else _onnx_metadata(path)
+        if force_asap or not any(k.startswith("rpgkit") for k in meta):
+            from rpgkit.deploy.asap import AsapTrackingPolicy
+
+            return AsapTrackingPolicy(path)
+        return _load_rpgkit_onnx(path, meta)
+    if force_asap:
+        raise RpgkitError(f"policy {spec!r}: asap: expects an .onnx file, got {path.suffix!r}")
+    if path.suffix in (".pt", ".pth"):
+        return _load_rpgkit_checkpoint(path)
+    raise RpgkitError(f"policy {spec!r}: unsupported file type {path.suffix!r}; expected .onnx or .pt")
+
+
+def _load_rpgkit_checkpoint(path: Path) -> Policy:
+    try:
+        from rpgkit.train import load_policy_for_eval  # provided by rpgkit.train when it lands
+    except ImportError:
+        try:
+            from rpgkit.train import load_expert
+        except ImportError:
+            raise RpgkitError(
+                f"{path}: rpgkit checkpoints need rpgkit.train.load_expert, which this installation lacks"
+            ) from None
+        return load_expert(path)
+    return load_policy_for_eval(path)
+
+
+def _load_rpgkit_onnx(path: Path, meta: dict[str, str]) -> Policy:
+    try:
+        from rpgkit.train import load_onnx_policy
+    except ImportError:
+        raise RpgkitError(
+            f"{path}: ONNX with rpgkit metadata ({sorted(meta)}) needs rpgkit.train.load_onnx_policy, "
+            "which this installation lacks"
+        ) from None
+    return load_onnx_policy(path)

@@ -1,0 +1,301 @@
+"""The sim2sim runner: MuJoCo at its own rate with an explicit PD torque loop, independent of training.
+
+The physics runs at ``sim_dt`` (default 1 kHz, against the training env's 200 Hz); the policy runs at
+its ``control_dt`` (50 Hz). Each physics step the runner itself computes
+``tau = kp (q* - q) - kd qdot``, clips it to the effort limits and writes it to MuJoCo torque
+actuators, so gains, clipping and rates are exactly what the policy's :class:`ControlSpec` states.
+Optional perturbations: uniform observation noise, a control delay (the new target takes effect
+``control_delay`` seconds after the observation), and a different floor/foot friction.
+
+A rollout follows a :class:`Schedule`: skill ``skills[0]`` from t = 0, then each ``(time, skill)``
+switch restarts the reference clock on the new skill's clip; the rollout ends when the last skill's
+clip ends or the robot falls. The policy is seen only through :class:`~rpgkit.deploy.policy.Policy`.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from rpgkit.deploy.policy import Policy, PolicyInput
+from rpgkit.deploy.reference import ReferenceClip
+from rpgkit.errors import RpgkitError
+from rpgkit.robot import Robot, load_robot
+
+# Uniform noise half-widths at noise level 1 (HumanoidVerse's actor noise scales), physical units.
+NOISE_HALF_WIDTH = {"joint_pos": 0.01, "joint_vel": 1.0, "root_ang_vel_b": 0.3, "projected_gravity": 0.2}
+INIT_MODES = ("reference", "default")
+
+
+@dataclass(frozen=True)
+class Sim2SimConfig:
+    """Sim2sim settings.
+
+    Attributes:
+        sim_dt: physics step [s] (0.001 = 1 kHz).
+        variant: robot variant simulated (``g1_23dof``).
+        obs_noise: observation-noise level (0 = none; 1 = HumanoidVerse's training noise, uniform with
+            half-widths ``NOISE_HALF_WIDTH``).
+        control_delay: delay from observation to applying the new target [s].
+        friction: sliding friction coefficient of floor and feet (MuJoCo default 1.0).
+        init: ``reference`` (start in the first reference frame, feet put on the floor) or ``default``
+            (default pose at the default root height).
+        fall_tilt: fall when the horizontal part of the projected gravity exceeds this (0.8 ~ 53 deg tilt).
+        fall_height: fall when the pelvis is lower than this [m].
+        seed: seed of the observation noise.
+    """
+
+    sim_dt: float = 0.001
+    variant: str = "g1_23dof"
+    obs_noise: float = 0.0
+    control_delay: float = 0.0
+    friction: float = 1.0
+    init: str = "reference"
+    fall_tilt: float = 0.8
+    fall_height: float = 0.35
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.init not in INIT_MODES:
+            raise RpgkitError(f"unknown init mode {self.init!r}; valid modes: {list(INIT_MODES)}")
+        if self.control_delay < 0 or self.obs_noise < 0 or self.friction <= 0:
+            raise RpgkitError("control_delay and obs_noise must be >= 0 and friction > 0")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Which skill is commanded when: ``skills[0]`` from t = 0, ``skills[i]`` from ``switch_times[i-1]`` [s]."""
+
+    skills: tuple[int, ...]
+    switch_times: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.switch_times) != len(self.skills) - 1:
+            raise RpgkitError(f"schedule: {len(self.skills)} skills need {len(self.skills) - 1} switch times")
+        if any(b <= a for a, b in zip((0.0, *self.switch_times), self.switch_times, strict=False)):
+            raise RpgkitError(f"schedule: switch times must increase from 0, got {self.switch_times}")
+
+    def skill_at(self, t: float) -> tuple[int, float, int]:
+        """(skill, its start time, segment index) at time ``t``."""
+        seg = int(np.searchsorted(np.asarray(self.switch_times), t, side="right"))
+        start = 0.0 if seg == 0 else self.switch_times[seg - 1]
+        return self.skills[seg], start, seg
+
+
+@dataclass
+class Rollout:
+    """A recorded rollout, one row per control step, robot state and reference at the same instant.
+
+    Arrays (S = control steps): ``time (S,)`` [s]; ``skill (S,)``; ``joint_pos/joint_vel (S,J)``;
+    ``root_pos (S,3)``; ``root_quat (S,4)`` wxyz; ``root_lin_vel_w/root_ang_vel_w (S,3)``;
+    ``body_pos_w (S,27,3)``; ``action/joint_target (S,J)``; ``torque (S,J)`` (mean over the step)
+    and the reference ``ref_*`` counterparts. ``gate_weights (S,2N)`` when the policy reports them.
+    """
+
+    control_dt: float
+    sim_dt: float
+    schedule: Schedule
+    fell: bool
+    fall_time: float | None
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    skill_names: tuple[str, ...] = ()
+    frames: list = field(default_factory=list, repr=False)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.arrays["time"].shape[0])
+
+    @property
+    def switch_steps(self) -> list[int]:
+        """Control-step index of each switch that happened before the rollout ended."""
+        t = self.arrays["time"]
+        return [int(np.searchsorted(t, ts - 1e-9)) for ts in self.schedule.switch_times if ts <= t[-1] + 1e-9]
+
+
+def _quat_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R(q)^T v`` for a wxyz quaternion."""
+    w, x, y, z = q
+    u = np.array([x, y, z])
+    return v * (2.0 * w * w - 1.0) - 2.0 * w * np.cross(u, v) + 2.0 * u * np.dot(u, v)
+
+
+class Sim2SimRunner:
+    """Steps one MuJoCo world for a policy over a skill schedule; see the module docstring."""
+
+    def __init__(self, clips: list[ReferenceClip], config: Sim2SimConfig = Sim2SimConfig(),
+                 robot: Robot | None = None) -> None:
+        if not clips:
+            raise RpgkitError("the sim2sim runner needs at least one reference clip")
+        self.config = config
+        self.clips = clips
+        self.robot = robot if robot is not None else load_robot(config.variant, actuator="motor",
+                                                                sim_dt=config.sim_dt)
+        if self.robot.config.actuator != "motor":
+            raise RpgkitError("the sim2sim runner closes its own PD loop: build the robot with actuator='motor'")
+        self.model = _copy_model(self.robot.mj_model)
+        self.model.opt.timestep = config.sim_dt
+        floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self.idx = self.robot.mj_indices(self.model)
+        for g in [floor, *self.idx.foot_geoms.reshape(-1).tolist()]:
+            self.model.geom_friction[g, 0] = config.friction
+        self.data = mujoco.MjData(self.model)
+        self._rng = np.random.default_rng(config.seed)
+        self._foot_site_z = None
+
+    # -- state ------------------------------------------------------------------------------------
+    def _reset(self, clip: ReferenceClip) -> None:
+        m, d, idx = self.model, self.data, self.idx
+        mujoco.mj_resetData(m, d)
+        if self.config.init == "default":
+            d.qpos[:7] = [0.0, 0.0, self.robot.default_root_height, 1.0, 0.0, 0.0, 0.0]
+            d.qpos[idx.qpos] = self.robot.default_joint_pos
+        else:
+            ref = clip.state(0.0)
+            d.qpos[:3] = ref.root_pos
+            d.qpos[3:7] = ref.root_quat
+            d.qpos[idx.qpos] = np.clip(ref.joint_pos, self.robot.joint_lower, self.robot.joint_upper)
+            d.qvel[:3] = ref.root_lin_vel_w
+            d.qvel[3:6] = _quat_rotate_inverse(ref.root_quat, ref.root_ang_vel_w)
+            d.qvel[idx.qvel] = ref.joint_vel
+        # Put the lowest foot contact sphere on the floor (clips are not always grounded exactly).
+        mujoco.mj_kinematics(m, d)
+        geoms = idx.foot_geoms.reshape(-1)
+        lowest = np.min(d.geom_xpos[geoms, 2] - m.geom_size[geoms, 0])
+        d.qpos[2] -= lowest
+        mujoco.mj_forward(m, d)
+
+    def _measure(self, last_action: np.ndarray, skill: int, t_skill: float, clip: ReferenceClip,
+                 segment: int) -> PolicyInput:
+        d, idx = self.data, self.idx
+        quat = d.qpos[3:7].copy()
+        meas = {
+            "joint_pos": d.qpos[idx.qpos].copy(),
+            "joint_vel": d.qvel[idx.qvel].copy(),
+            "root_ang_vel_b": d.qvel[3:6].copy(),
+            "projected_gravity": _quat_rotate_inverse(quat, np.array([0.0, 0.0, -1.0])),
+        }
+        if self.config.obs_noise > 0:
+            for k, half in NOISE_HALF_WIDTH.items():
+                meas[k] = meas[k] + self._rng.uniform(-1, 1, meas[k].shape) * half * self.config.obs_noise
+        return PolicyInput(
+            time=t_skill, skill=skill, root_pos=d.qpos[:3].copy(), root_quat=quat,
+            root_lin_vel_b=_quat_rotate_inverse(quat, d.qvel[:3]), last_action=last_action,
+            reference=clip.state(t_skill), num_skills=len(self.clips), segment=segment, **meas,
+        )
+
+    def _fallen(self) -> bool:
+        d = self.data
+        g = _quat_rotate_inverse(d.qpos[3:7], np.array([0.0, 0.0, -1.0]))
+        return bool(np.linalg.norm(g[:2]) > self.config.fall_tilt or d.qpos[2] < self.config.fall_height)
+
+    # -- rollout ----------------------------------------------------------------------------------
+    def run(self, policy: Policy, schedule: Schedule | None = None, recorder=None,
+            stop_on_fall: bool = True) -> Rollout:
+        """Run ``policy`` over ``schedule`` (default: skill 0 alone) and record every control step.
+
+        Args:
+            recorder: optional callable ``recorder(model, data, step)`` called each control step (video).
+            stop_on_fall: end the rollout at the first fall (False: keep going to the end, still flagged).
+        """
+        schedule = schedule or Schedule((0,))
+        for k in schedule.skills:
+            if not 0 <= k < len(self.clips):
+                raise RpgkitError(f"schedule names skill {k}; the runner has {len(self.clips)} clips")
+        m, d, idx, cfg = self.model, self.data, self.idx, self.config
+        ctrl = policy.control
+        if tuple(ctrl.joint_names) != tuple(self.robot.joint_names):
+            raise RpgkitError(f"policy {policy.name!r} joint order differs from the simulated {self.robot.variant}")
+        substeps = round(ctrl.control_dt / cfg.sim_dt)
+        if substeps < 1 or abs(substeps * cfg.sim_dt - ctrl.control_dt) > 1e-9:
+            raise RpgkitError(f"control_dt {ctrl.control_dt} s is not a multiple of sim_dt {cfg.sim_dt} s")
+        delay_steps = round(cfg.control_delay / cfg.sim_dt)
+        last = schedule.skills[-1]
+        end_time = (schedule.switch_times[-1] if schedule.switch_times else 0.0) + self.clips[last].duration
+        n_steps = int(np.floor(end_time / ctrl.control_dt + 1e-9)) + 1
+        effort = self.robot.effort_limit
+        self._reset(self.clips[schedule.skills[0]])
+        policy.reset()
+        rec: dict[str, list] = collections.defaultdict(list)
+        last_action = np.zeros(len(ctrl.joint_names))
+        pending: collections.deque = collections.deque()
+        target = d.qpos[idx.qpos].copy()
+        fell, fall_time, step_count = False, None, 0
+        for step in range(n_steps):
+            t = step * ctrl.control_dt
+            skill, start, seg = schedule.skill_at(t)
+            clip = self.clips[skill]
+            inp = self._measure(last_action, skill, t - start, clip, seg)
+            out = policy.act(inp)
+            last_action = np.asarray(out.action, dtype=np.float64)
+            ctrl = policy.control
+            pending.append((step_count + delay_steps, np.asarray(out.joint_target, dtype=np.float64)))
+            ref = inp.reference
+            self._record(rec, t, skill, out, ref)
+            if recorder is not None:
+                recorder(m, d, step)
+            if step == n_steps - 1:
+                break
+            tau_sum = np.zeros(len(target))
+            for _ in range(substeps):
+                while pending and pending[0][0] <= step_count:
+                    target = pending.popleft()[1]
+                q, qd = d.qpos[idx.qpos], d.qvel[idx.qvel]
+                tau = np.clip(ctrl.kp * (target - q) - ctrl.kd * qd, -effort, effort)
+                d.ctrl[idx.actuator] = tau
+                mujoco.mj_step(m, d)
+                tau_sum += tau
+                step_count += 1
+            rec["torque"].append(tau_sum / substeps)
+            if not fell and self._fallen():
+                fell, fall_time = True, t + ctrl.control_dt
+                if stop_on_fall:
+                    break
+        rec["torque"].append(rec["torque"][-1] if rec["torque"] else np.zeros(len(target)))
+        arrays = {k: np.asarray(v) for k, v in rec.items()}
+        if any(g is None for g in rec.get("gate_weights", [])):
+            arrays.pop("gate_weights", None)
+        arrays["torque"] = arrays["torque"][: arrays["time"].shape[0]]
+        return Rollout(ctrl.control_dt, cfg.sim_dt, schedule, fell, fall_time, arrays,
+                       tuple(c.name for c in self.clips))
+
+    def _record(self, rec: dict, t: float, skill: int, out, ref) -> None:
+        d, idx = self.data, self.idx
+        rec["time"].append(t)
+        rec["skill"].append(skill)
+        rec["joint_pos"].append(d.qpos[idx.qpos].copy())
+        rec["joint_vel"].append(d.qvel[idx.qvel].copy())
+        rec["root_pos"].append(d.qpos[:3].copy())
+        rec["root_quat"].append(d.qpos[3:7].copy())
+        rec["root_lin_vel_w"].append(d.qvel[:3].copy())
+        # Free-joint angular velocity is in the body frame; store it in the world frame.
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, d.qpos[3:7])
+        rec["root_ang_vel_w"].append(rot.reshape(3, 3) @ d.qvel[3:6])
+        rec["body_pos_w"].append(d.site_xpos[idx.track_site].copy())
+        rec["action"].append(np.asarray(out.action, dtype=np.float64))
+        rec["joint_target"].append(np.asarray(out.joint_target, dtype=np.float64))
+        if out.gate_weights is not None or "gate_weights" in rec:
+            rec["gate_weights"].append(None if out.gate_weights is None else np.asarray(out.gate_weights))
+        rec["ref_joint_pos"].append(ref.joint_pos)
+        rec["ref_joint_vel"].append(ref.joint_vel)
+        rec["ref_root_pos"].append(ref.root_pos)
+        rec["ref_root_quat"].append(ref.root_quat)
+        rec["ref_root_lin_vel_w"].append(ref.root_lin_vel_w)
+        rec["ref_root_ang_vel_w"].append(ref.root_ang_vel_w)
+        rec["ref_body_pos_w"].append(ref.body_pos_w)
+        rec["ref_time"].append(ref.time)
+
+
+def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    import copy
+
+    return copy.deepcopy(model)

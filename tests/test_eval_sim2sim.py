@@ -1,0 +1,122 @@
+"""The sim2sim runner with the simple policies: falls are detected, a stiff hold stands, options act."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rpgkit.deploy.policy import ReferenceHoldPolicy, SwitchingPolicy, ZeroActionPolicy
+from rpgkit.deploy.reference import ReferenceClip
+from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.errors import RpgkitError
+from rpgkit.motionlib import RobotMotion
+from rpgkit.robot import load_robot
+
+FPS = 50.0
+
+
+def _clip(name: str, joint_pos: np.ndarray, root_z: np.ndarray) -> ReferenceClip:
+    robot = load_robot("g1_23dof")
+    T = joint_pos.shape[0]
+    root = np.zeros((T, 3))
+    root[:, 2] = root_z
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    m = RobotMotion(FPS, "g1_23dof", robot.joint_names, joint_pos, root, quat, skill=name)
+    return ReferenceClip(m.validate(), robot)
+
+
+def standing_clip(seconds: float = 2.0) -> ReferenceClip:
+    robot = load_robot("g1_23dof")
+    T = int(seconds * FPS) + 1
+    return _clip("stand", np.tile(robot.default_joint_pos, (T, 1)), np.full(T, 0.8))
+
+
+def jump_clip() -> ReferenceClip:
+    """Crouch, push off (pelvis up 0.25 m in 0.3 s), land: the ballistic part needs a policy."""
+    robot = load_robot("g1_23dof")
+    t = np.arange(int(2.0 * FPS) + 1) / FPS
+    crouch = np.clip(np.sin(np.pi * t / 1.0), 0, None) * (t < 1.0)
+    q = np.tile(robot.default_joint_pos, (t.size, 1))
+    for side in ("left", "right"):
+        q[:, robot.joint_index(f"{side}_hip_pitch_joint")] -= 0.6 * crouch
+        q[:, robot.joint_index(f"{side}_knee_joint")] += 1.2 * crouch
+        q[:, robot.joint_index(f"{side}_ankle_pitch_joint")] -= 0.6 * crouch
+    air = np.exp(-(((t - 1.15) / 0.12) ** 2))
+    return _clip("jump", q, 0.8 - 0.2 * crouch + 0.25 * air)
+
+
+@pytest.fixture(scope="module")
+def clips():
+    return [standing_clip(), jump_clip()]
+
+
+def test_zero_action_policy_falls_during_a_jump(clips):
+    r = Sim2SimRunner(clips).run(ZeroActionPolicy(), Schedule((1,)))
+    assert r.fell and r.fall_time is not None
+    assert r.time[-1] < clips[1].duration  # stopped at the fall
+    assert r.root_pos[-1, 2] < 0.5 or np.linalg.norm(r.arrays["root_quat"][-1, 1:3]) > 0.3
+
+
+def test_pd_hold_policy_on_a_standing_clip_succeeds(clips):
+    r = Sim2SimRunner(clips).run(ReferenceHoldPolicy(), Schedule((0,)))
+    assert not r.fell
+    assert r.num_steps == round(clips[0].duration / 0.02) + 1
+    assert np.all(r.root_pos[:, 2] > 0.7)
+    # It really tracks: joint error stays small against the (constant) reference.
+    assert np.abs(r.joint_pos - r.ref_joint_pos).max() < 0.1
+
+
+def test_runner_closes_its_own_pd_loop_with_effort_clipping(clips):
+    runner = Sim2SimRunner(clips, Sim2SimConfig(sim_dt=0.002))
+    assert runner.model.opt.timestep == pytest.approx(0.002)
+    assert runner.robot.config.actuator == "motor"
+    r = runner.run(ZeroActionPolicy(), Schedule((1,)), stop_on_fall=False)
+    limit = runner.robot.effort_limit
+    assert np.all(np.abs(r.torque) <= limit + 1e-9)
+    assert r.num_steps == round(clips[1].duration / 0.02) + 1  # kept going after the fall
+    with pytest.raises(RpgkitError, match="multiple of sim_dt"):
+        Sim2SimRunner(clips, Sim2SimConfig(sim_dt=0.003)).run(ZeroActionPolicy())
+
+
+class _CountingHold(ReferenceHoldPolicy):
+    def __init__(self):
+        super().__init__()
+        self.resets = 0
+        self.inputs = []
+
+    def reset(self):
+        self.resets += 1
+
+    def act(self, inp):
+        self.inputs.append(inp)
+        return super().act(inp)
+
+
+def test_schedule_switches_restart_the_reference_clock(clips):
+    experts = [_CountingHold(), _CountingHold()]
+    r = Sim2SimRunner(clips).run(SwitchingPolicy(experts), Schedule((0, 0), (1.0,)))  # a -> a
+    assert not r.fell
+    assert r.switch_steps == [50]
+    assert r.ref_time[50] == pytest.approx(0.0) and r.ref_time[49] == pytest.approx(0.98)
+    assert r.time[-1] == pytest.approx(1.0 + clips[0].duration)
+    assert experts[0].resets == 2 and experts[1].resets == 0  # cold start at t = 0 and at the switch
+    assert [i.segment for i in experts[0].inputs[48:52]] == [0, 0, 1, 1]
+    r = Sim2SimRunner(clips).run(SwitchingPolicy(experts), Schedule((0, 1), (0.5,)))
+    assert r.skill[24] == 0 and r.skill[25] == 1 and experts[1].resets == 1
+    with pytest.raises(RpgkitError, match="switch times"):
+        Schedule((0, 1), (1.0, 2.0))
+
+
+def test_perturbations_change_the_rollout(clips):
+    seen = _CountingHold()
+    r = Sim2SimRunner(clips, Sim2SimConfig(obs_noise=1.0, seed=1)).run(seen, Schedule((0,)))
+    # The policy sees noisy joint velocities (half-width 1 rad/s); the recorded state is the true one.
+    dv = np.array([i.joint_vel for i in seen.inputs]) - r.joint_vel
+    assert 0.3 < np.abs(dv).mean() < 0.7 and np.abs(dv).max() <= 1.0
+    # A 40 ms delay (two control steps) makes the knee lag the crouching reference.
+    knee = load_robot("g1_23dof").joint_index("left_knee_joint")
+    delayed = Sim2SimRunner(clips, Sim2SimConfig(control_delay=0.04)).run(ReferenceHoldPolicy(), Schedule((1,)))
+    plain = Sim2SimRunner(clips).run(ReferenceHoldPolicy(), Schedule((1,)))
+    assert np.all(delayed.joint_pos[3:20, knee] < plain.joint_pos[3:20, knee] - 1e-3)
+    slippery = Sim2SimRunner(clips, Sim2SimConfig(friction=0.1))
+    assert slippery.model.geom_friction[slippery.idx.foot_geoms[0, 0], 0] == pytest.approx(0.1)
