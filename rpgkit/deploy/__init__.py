@@ -1,6 +1,6 @@
 """Policy loading, the sim2sim evaluator, the paper's metrics and tables (and, later, deployment)."""
 
-from rpgkit.deploy.asap import AsapObservation, AsapObsConventions, AsapTrackingPolicy
+from rpgkit.deploy.asap import AsapObsConventions, AsapObservation, AsapTrackingPolicy
 from rpgkit.deploy.evaluate import Evaluation, Method, Skill, evaluate, load_skills, parse_method, run_eval
 from rpgkit.deploy.policy import (
     ControlSpec,

@@ -21,7 +21,7 @@ from rpgkit.deploy.reference import ReferenceClip, load_reference
 from rpgkit.deploy.sim2sim import Rollout, Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
 
-MOTION_SUFFIXES = (".npz", ".pkl")
+MOTION_SUFFIXES = (".npz", ".pkl", ".csv")
 MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
 
 

@@ -1,7 +1,7 @@
 """Reference motions for the evaluator: load a clip from any supported file and sample it in time.
 
-``load_reference(path)`` reads an rpgkit motion ``.npz`` or an ASAP/PBHC joblib ``.pkl`` (through
-``rpgkit.motionlib.import_motion`` when that importer exists, else a restricted unpickler here).
+``load_reference(path)`` reads any robot motion ``rpgkit.motionlib.import_motion`` knows (rpgkit
+``.npz``, ASAP/PBHC joblib ``.pkl``, mjlab ``.npz``, LAFAN ``.csv``, GMR ``.pkl``).
 ``ReferenceClip`` precomputes velocities and the 27 tracked-point positions once, then answers
 ``state(t)`` queries with linear interpolation (slerp for the root) the way ASAP's motion lib does:
 frames ``floor(t*fps)`` and the next one, clip length ``(T-1)/fps``.
@@ -9,7 +9,6 @@ frames ``floor(t*fps)`` and the next one, clip length ``(T-1)/fps``.
 
 from __future__ import annotations
 
-import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from rpgkit.errors import MotionFormatError
-from rpgkit.motionlib import RobotMotion, load_motion, reorder_joints
+from rpgkit.motionlib import RobotMotion, reorder_joints
 from rpgkit.robot import Robot, load_robot
 
 
@@ -55,77 +54,14 @@ def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]
 
 
-class _NumpyOnlyUnpickler(pickle.Unpickler):
-    """Allows only the numpy/builtin types a joblib motion pickle needs (never arbitrary code)."""
-
-    _ALLOWED = {
-        ("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "_reconstruct"),
-        ("numpy._core.multiarray", "_reconstruct"), ("numpy.core.multiarray", "scalar"),
-        ("numpy._core.multiarray", "scalar"), ("joblib.numpy_pickle", "NumpyArrayWrapper"),
-        ("builtins", "dict"), ("builtins", "list"), ("builtins", "tuple"), ("collections", "OrderedDict"),
-    }
-
-    def find_class(self, module: str, name: str):  # noqa: D102
-        if (module, name) in self._ALLOWED:
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"refusing to load {module}.{name}")
-
-
-def _load_asap_pkl(path: Path, robot: str = "g1_23dof") -> RobotMotion:
-    """ASAP/PBHC ``{key: {root_trans_offset, root_rot (xyzw), dof, fps, ...}}`` -> RobotMotion (first clip)."""
-    from joblib import numpy_pickle
-
-    # joblib's own unpickler handles its array wrappers; restrict what it may construct.
-    class _Restricted(numpy_pickle.NumpyUnpickler):
-        def find_class(self, module, name):
-            if (module, name) in _NumpyOnlyUnpickler._ALLOWED or module.startswith("joblib"):
-                return super().find_class(module, name)
-            raise pickle.UnpicklingError(f"refusing to load {module}.{name}")
-
-    try:
-        with open(path, "rb") as f:
-            raw = _Restricted(str(path), f, ensure_native_byte_order=True).load()
-    except pickle.UnpicklingError as exc:
-        raise MotionFormatError(path, None, f"not a plain motion pickle ({exc})") from None
-    except Exception as exc:
-        raise MotionFormatError(path, None, f"not a readable joblib .pkl ({exc.__class__.__name__}: {exc})") from None
-    if not isinstance(raw, dict) or not raw:
-        raise MotionFormatError(path, None, "expected a dict {clip_name: {root_trans_offset, root_rot, dof, fps}}")
-    key = next(iter(raw))
-    clip = raw[key]
-    for field in ("root_trans_offset", "root_rot", "dof", "fps"):
-        if field not in clip:
-            raise MotionFormatError(path, field, f"required field missing (clip {key!r} has {sorted(clip)})")
-    from rpgkit.robot import g1
-
-    dof = np.asarray(clip["dof"], dtype=np.float64)
-    names = g1.joint_names(robot)
-    if dof.shape[1] != len(names):
-        raise MotionFormatError(path, "dof", f"expected (T, {len(names)}) for {robot}, got {dof.shape}")
-    motion = RobotMotion(
-        fps=float(clip["fps"]), robot=robot, joint_names=names, joint_pos=dof,
-        root_pos=np.asarray(clip["root_trans_offset"], dtype=np.float64),
-        root_quat=_quat_xyzw_to_wxyz(clip["root_rot"]),
-        contact=np.asarray(clip["contact_mask"], dtype=np.float64) if "contact_mask" in clip else None,
-        skill=key, source=str(path),
-    )
-    return motion.validate(path)
-
-
 def load_reference(path: str | Path) -> RobotMotion:
-    """Read a robot motion: rpgkit ``.npz`` or ASAP/PBHC ``.pkl`` (root quaternion converted xyzw -> wxyz)."""
+    """Read a robot motion file of any format ``rpgkit.motionlib.import_motion`` supports (quaternions wxyz)."""
     path = Path(path)
     if not path.is_file():
         raise MotionFormatError(path, None, "file not found")
-    if path.suffix == ".npz":
-        return load_motion(path)
-    if path.suffix == ".pkl":
-        try:
-            from rpgkit.motionlib import import_motion  # the motion engineer's importer, once it exists
-        except ImportError:
-            return _load_asap_pkl(path)
-        return import_motion(path)
-    raise MotionFormatError(path, None, "unsupported motion file; expected .npz (rpgkit) or .pkl (ASAP/PBHC)")
+    from rpgkit.motionlib import import_motion
+
+    return import_motion(path)
 
 
 class ReferenceClip:
@@ -173,7 +109,8 @@ class ReferenceClip:
 
         quat = _quat_xyzw_to_wxyz(self._slerp([t]).as_quat()[0])
         return ReferenceState(
-            time=t, duration=self.duration, phase=t / self.duration, joint_pos=lerp(self.joint_pos), joint_vel=lerp(self.joint_vel),
+            time=t, duration=self.duration, phase=t / self.duration, joint_pos=lerp(self.joint_pos),
+            joint_vel=lerp(self.joint_vel),
             root_pos=lerp(self.root_pos), root_quat=quat, root_lin_vel_w=lerp(self.root_lin_vel_w),
             root_ang_vel_w=lerp(self.root_ang_vel_w), body_pos_w=lerp(self.body_pos_w),
         )
