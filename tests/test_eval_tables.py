@@ -1,0 +1,119 @@
+"""Tables I-III from a tiny result, and ``rpgkit eval`` end to end on synthetic clips (JSON layout)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from rich.console import Console
+from typer.testing import CliRunner
+
+from rpgkit.cli import app
+from rpgkit.deploy import tables
+from rpgkit.deploy.evaluate import load_skills, parse_method, skill_name_from_path
+from rpgkit.errors import RpgkitError
+from rpgkit.motionlib import RobotMotion
+from rpgkit.robot import load_robot
+
+TINY = {
+    "tracking": {
+        "baseline": {"jump": {"E_mpjpe": 149.2, "E_mpjae": 3.46, "E_mpjve": 16.9, "E_rootpe": 152.1,
+                              "E_rootre": 1.52, "E_rootve": 2.9, "success": 1.0}},
+        "RPG": {"jump": {"E_mpjpe": 159.4, "E_mpjae": 3.82, "E_mpjve": 18.2, "E_rootpe": 138.7,
+                         "E_rootre": 1.39, "E_rootve": 3.3, "success": 1.0}},
+    },
+    "success": {"baseline": {"jump": {"jump": 0.25, "kick": 0.05}}, "RPG": {"jump": {"jump": 0.70, "kick": 0.75}}},
+    "smoothness": {"baseline": {"jump": {"jump": 1.852, "kick": 1.7633}}, "RPG": {"jump": {"jump": 1.5235,
+                                                                                          "kick": None}}},
+    "n": 20, "seed": 0, "sim_dt": 0.001,
+}
+
+
+def _text(table) -> str:
+    console = Console(width=200, record=True)
+    console.print(table)
+    return console.export_text()
+
+
+def test_tracking_table_layout_and_best_values():
+    text = _text(tables.rich_table(TINY, "tracking"))
+    assert "Table I" in text and "Motions" in text and "Experiments" in text
+    for key in ("E_mpjpe", "E_mpjae", "E_mpjve", "E_rootpe", "E_rootre", "E_rootve"):
+        assert key in text
+    assert "149.2" in text and "159.4" in text
+    md = tables.markdown_table(TINY, "tracking")
+    assert "| jump | baseline | **149.2** |" in md  # lower error is better
+    assert "| | RPG | 159.4 |" in md.replace("|  |", "| |")
+    assert "**138.7**" in md
+
+
+def test_transition_tables_layout():
+    succ = tables.markdown_table(TINY, "success")
+    assert "E_succ,20" in succ and "| Start (a) |" in succ
+    assert "| jump | baseline | 0.25 | 0.05 |" in succ
+    assert "**0.70** | **0.75**" in succ  # higher success is better
+    smooth = tables.markdown_table(TINY, "smoothness")
+    assert "**1.5235**" in smooth and "| - |" in smooth  # missing value shown as '-'
+    text = _text(tables.rich_table(TINY, "smoothness"))
+    assert "Table III" in text and "kick" in text
+    report = tables.markdown_report(TINY)
+    assert report.count("**Table") == 3 and "sim_dt 0.001" in report
+
+
+def _write_clip(path, seconds=1.0, fps=50.0):
+    robot = load_robot("g1_23dof")
+    T = int(seconds * fps) + 1
+    root = np.tile([0.0, 0.0, 0.8], (T, 1))
+    m = RobotMotion(fps, "g1_23dof", robot.joint_names, np.tile(robot.default_joint_pos, (T, 1)), root,
+                    np.tile([1.0, 0.0, 0.0, 0.0], (T, 1)), skill=path.stem)
+    return m.save(path)
+
+
+def test_skills_and_methods_parsing(tmp_path):
+    a, b = _write_clip(tmp_path / "stand_a.npz"), _write_clip(tmp_path / "stand_b.npz")
+    (tmp_path / "m.yaml").write_text(f"skills:\n  - {{name: B, motion: {b.name}}}\n  - {{motion: {a}}}\n")
+    skills = load_skills(tmp_path / "m.yaml")
+    assert [s.name for s in skills] == ["B", "stand_a"]
+    assert [s.name for s in load_skills(tmp_path)] == ["stand_a", "stand_b"]
+    assert skill_name_from_path(tmp_path / "0-motions_raw_x_video_kick_level1_filter_amass.pkl") == "kick_level1"
+    with pytest.raises(RpgkitError, match="one per skill"):
+        parse_method("m=zero,zero,zero", 2)
+    with pytest.raises(RpgkitError, match="NAME=POLICY"):
+        parse_method("zero", 2)
+    (tmp_path / "bad.yaml").write_text("skills:\n  - {motion: nowhere.npz}\n")
+    with pytest.raises(RpgkitError, match=r"skills\[0\].motion"):
+        load_skills(tmp_path / "bad.yaml")
+
+
+def test_cli_all_tables_json_md_plots(tmp_path):
+    _write_clip(tmp_path / "clips" / "stand.npz", seconds=1.2)
+    _write_clip(tmp_path / "clips" / "wait.npz", seconds=1.2)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, [
+        "eval", "--method", "hold=hold", "--method", "zero=zero,zero", "--motions", str(tmp_path / "clips"),
+        "--table", "all", "--n", "2", "--json", str(out / "r.json"), "--md", str(out / "r.md"),
+        "--plots", str(out / "plots"),
+    ])
+    assert res.exit_code == 0, res.output
+    assert "Table I" in res.output and "Table II" in res.output and "Table III" in res.output
+    r = json.loads((out / "r.json").read_text())
+    assert set(r) >= {"tracking", "success", "smoothness", "n", "seed", "sim_dt"}
+    assert r["n"] == 2 and r["sim_dt"] == 0.001 and r["seed"] == 0
+    assert set(r["tracking"]["hold"]["stand"]) == {"E_mpjpe", "E_mpjae", "E_mpjve", "E_rootpe", "E_rootre",
+                                                   "E_rootve", "success"}
+    assert r["tracking"]["hold"]["stand"]["success"] == 1.0
+    assert r["tracking"]["zero"]["stand"]["success"] == 0.0  # ASAP gains, no balance: falls
+    assert r["success"]["hold"]["stand"]["wait"] == 1.0 and r["success"]["zero"]["wait"]["stand"] == 0.0
+    assert isinstance(r["smoothness"]["hold"]["wait"]["stand"], float)
+    assert "**Table II" in (out / "r.md").read_text()
+    assert (out / "plots" / "tracking_hold_stand.png").stat().st_size > 10_000
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    res = CliRunner().invoke(app, ["eval", "--method", "x=zero", "--motions", str(tmp_path / "none.npz")])
+    assert res.exit_code == 2 and "error:" in res.output and "Traceback" not in res.output
+    _write_clip(tmp_path / "s.npz")
+    res = CliRunner().invoke(app, ["eval", "--method", "x=zero", "--motions", str(tmp_path / "s.npz"),
+                                   "--table", "nope"])
+    assert res.exit_code == 2 and "valid tables" in res.output
