@@ -1,0 +1,51 @@
+"""``rpgkit train experts`` (and, added by the gating engineer, ``rpgkit train gating``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from rpgkit.commands._common import user_errors
+
+
+def register(app: typer.Typer) -> None:
+    train_app = typer.Typer(help="Train RPG expert and gating policies.", no_args_is_help=True)
+    app.add_typer(train_app, name="train")
+
+    @train_app.command("experts")
+    def experts(
+        motions: str = typer.Option(..., help="Reference motions: YAML manifest, folder, or motion file."),
+        out: Path = typer.Option(..., help="Run folder (config.yaml, experts/<skill>/*.pt, tb/, metrics.csv)."),
+        num_envs: int = typer.Option(None, help="Parallel simulated worlds (default from config: 64)."),
+        iterations: int = typer.Option(None, help="PPO iterations (24 control steps per world each)."),
+        baseline: bool = typer.Option(
+            False, help="ASAP-style baseline: independent single-skill experts, no RPG transitions or time jumps."
+        ),
+        config: Path = typer.Option(None, help="YAML with TrainConfig fields to override."),
+        seed: int = typer.Option(None, help="Random seed."),
+        resume: bool = typer.Option(False, help="Continue the run in --out from its latest checkpoints."),
+        device: str = typer.Option(None, help="cpu or cuda (networks and env tensors; physics is MuJoCo on CPU)."),
+    ) -> None:
+        """Train one expert per skill with the paper's policy-transition and time-jump randomization."""
+        with user_errors():
+            import dataclasses
+
+            from rpgkit.train.config import TrainConfig
+            from rpgkit.train.runner import train_experts
+
+            cfg = TrainConfig.from_yaml(config) if config is not None else TrainConfig()
+            changes = {
+                k: v
+                for k, v in dict(num_envs=num_envs, iterations=iterations, seed=seed, device=device).items()
+                if v is not None
+            }
+            cfg = cfg.replace(**changes)
+            if baseline:
+                cfg = cfg.replace(rpg=dataclasses.replace(cfg.rpg, enabled=False))
+            runner = train_experts(motions, out, cfg, resume=resume)
+            typer.echo(
+                f"trained {len(runner.skills)} experts ({', '.join(runner.skills)}) for "
+                f"{runner.iteration} iterations, {runner.env_steps} env steps in {runner.wall_s:.0f} s; "
+                f"checkpoints in {out / 'experts'}"
+            )

@@ -1,0 +1,173 @@
+"""Configuration of expert training: frozen dataclasses, loadable from YAML, stored with every run.
+
+Defaults follow the paper where it gives a value and the anchors (ASAP/PBHC, anchors/training.md)
+elsewhere. ``TrainConfig.from_yaml(path)`` accepts any subset of the nested fields, e.g.::
+
+    num_envs: 128
+    rpg: {p_trans: 0.005, p_jump: 0.01, max_jump: 5}
+    ppo: {learning_rate: 5.0e-4}
+    rewards: {weights: {alive: 1.0}}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from rpgkit.errors import RpgkitError
+from rpgkit.sim.randomization import DomainRandConfig
+from rpgkit.train.observations import ObsConfig
+from rpgkit.train.rewards import RewardConfig
+
+
+@dataclass(frozen=True)
+class RPGConfig:
+    """The paper's two randomizations (section III-C).
+
+    Attributes:
+        enabled: False = the ASAP-style baseline (independent single-skill experts, episode = one clip).
+        p_trans: per-control-step probability of a policy transition (a new skill ~ U(M), its reference
+            restarts at frame 0, its expert takes over from the current simulator state).
+        p_jump: per-control-step probability that the reference jumps ahead by k ~ U{1..K} steps.
+        max_jump: K [control steps].
+    """
+
+    enabled: bool = True
+    p_trans: float = 0.005  # mean 200 steps = 4 s between transitions, about one clip
+    p_jump: float = 0.01
+    max_jump: int = 5
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The tracking env (units: s, m, rad).
+
+    Attributes:
+        gains / default_pose: ``rpgkit.robot`` presets; self_collision adds the capsules the collision
+            penalty needs.
+        decimation: physics steps per control step (sim_dt 5 ms -> 50 Hz control).
+        num_threads: simulation threads (None: all cores).
+        tilt_limit: terminate when |projected gravity xy| exceeds it (PBHC 0.75).
+        height_limit: terminate when |root z - reference root z| exceeds it [m].
+        body_dist_*: the "motion far" termination on any of the 27 points; the threshold starts at
+            ``body_dist_start`` and moves towards ``body_dist_min`` by a factor ``1 -+ body_dist_degree``
+            per step when the mean episode length is above ``curriculum_up_len`` (below ``curriculum_down_len``
+            it relaxes towards ``body_dist_start``) [control steps].
+        action_clip: actions are clipped to +-this before scaling (ASAP 100).
+        residual_actions: False (paper): q* = q_default + 0.25 a; True: q* = q_ref + 0.25 a.
+        push: apply DR pushes (interval and size in ``domain_rand``).
+    """
+
+    gains: str = "pbhc"
+    default_pose: str = "pbhc"
+    self_collision: bool = True
+    decimation: int = 4
+    num_threads: int | None = None
+    tilt_limit: float = 0.75
+    height_limit: float = 0.3
+    body_dist_start: float = 1.5
+    body_dist_min: float = 0.3
+    body_dist_degree: float = 2.5e-5
+    curriculum_up_len: float = 42.0
+    curriculum_down_len: float = 40.0
+    action_clip: float = 100.0
+    residual_actions: bool = False
+    push: bool = True
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO and network settings (ASAP/PBHC ``ppo.yaml``; rsl-rl-lib 5.5.1 ``PPO`` arguments)."""
+
+    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    init_noise_std: float = 0.8
+    obs_normalization: bool = True
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.01
+    learning_rate: float = 1e-3
+    max_grad_norm: float = 1.0
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a run needs besides the motions."""
+
+    robot: str = "g1_23dof"
+    num_envs: int = 64
+    iterations: int = 1000
+    seed: int = 0
+    device: str = "cpu"
+    save_interval: int = 50
+    torch_threads: int = 1
+    env: EnvConfig = field(default_factory=EnvConfig)
+    rpg: RPGConfig = field(default_factory=RPGConfig)
+    obs: ObsConfig = field(default_factory=ObsConfig)
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    domain_rand: DomainRandConfig = field(default_factory=DomainRandConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+
+    def to_dict(self) -> dict:
+        return _to_plain(dataclasses.asdict(self))
+
+    @staticmethod
+    def from_dict(d: dict, where: str = "config") -> TrainConfig:
+        return _from_dict(TrainConfig, d, where)
+
+    @staticmethod
+    def from_yaml(path: str | Path) -> TrainConfig:
+        path = Path(path)
+        if not path.is_file():
+            raise RpgkitError(f"config file {path} not found")
+        data = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(data, dict):
+            raise RpgkitError(f"{path}: expected a mapping of config fields, got {type(data).__name__}")
+        return _from_dict(TrainConfig, data, str(path))
+
+    def replace(self, **changes) -> TrainConfig:
+        return dataclasses.replace(self, **changes)
+
+
+def _to_plain(x):
+    if isinstance(x, dict):
+        return {k: _to_plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_to_plain(v) for v in x]
+    return x
+
+
+def _from_dict(cls, data: dict, where: str):
+    """Build dataclass ``cls`` from a (partial) mapping; unknown keys are an error listing valid ones."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in names:
+            raise RpgkitError(f"{where}: unknown field {key!r} in {cls.__name__}; valid fields: {sorted(names)}")
+        hint = hints[key]
+        default = getattr(cls(), key)
+        if dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            kwargs[key] = _from_dict(hint, value, f"{where}.{key}")
+        elif isinstance(default, dict) and isinstance(value, dict):
+            unknown = set(value) - set(default)
+            if unknown:
+                raise RpgkitError(f"{where}.{key}: unknown names {sorted(unknown)}; valid names: {sorted(default)}")
+            kwargs[key] = {**default, **value}
+        elif isinstance(default, tuple) and isinstance(value, list):
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)

@@ -1,0 +1,369 @@
+"""The motion-tracking env for RPG expert training (rsl-rl-lib 5.x ``VecEnv``).
+
+One env holds N simulated G1 worlds (``rpgkit.sim``), the reference motions of every skill
+(``MotionLib``), and for each world its current skill (= the active expert), motion and reference time.
+Per control step (50 Hz):
+
+1. actions of the active experts -> PD targets ``q_default + 0.25 a`` -> ``decimation`` physics steps;
+2. rewards against the reference frame the policy was shown, terminations (tilt, height, body
+   distance with curriculum), time-outs at the episode length;
+3. RPG randomization (``cfg.rpg``): the reference advances one step, or ``k ~ U{1..K}`` steps with
+   probability ``p_jump``; with probability ``p_trans`` (and when a clip ends) the world switches to a
+   skill ``m' ~ U(M)``: the reference restarts at that clip's frame 0, re-anchored under the robot's
+   current root (yaw + xy), and the new skill's expert acts from the next step on. The episode lasts
+   T_e = the sum of all skills' durations. With ``rpg.enabled=False`` (the baseline) every world keeps
+   one skill (world i -> skill i mod M) and its episode ends with the clip;
+4. resets of finished worlds by reference state initialization (a random time of a random clip of
+   the world's skill), with per-world domain randomization re-drawn; observations.
+
+``extras`` carries ``time_outs`` (N,), ``switched`` (N,) (the acting expert lost the world after
+this step without a reset) and ``episode`` (per-term means of the episodes that ended).
+"""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from rpgkit.errors import RpgkitError
+from rpgkit.motionlib import schedulers
+from rpgkit.robot import load_robot
+from rpgkit.sim import MujocoCpuSim
+from rpgkit.train import rewards as R
+from rpgkit.train.config import TrainConfig
+from rpgkit.train.observations import ActorObsBuilder, CriticObsBuilder, RobotState, projected_gravity
+from rpgkit.train.rotations import quat_rotate_inverse
+from rpgkit.train.rpg import align_motion_state, anchor_offsets, rpg_episode_steps, skill_durations
+
+
+class TrackingEnv(VecEnv):
+    """See module docstring. ``motion_lib`` is a ``rpgkit.motionlib.MotionLib`` on ``cfg.device``."""
+
+    def __init__(self, motion_lib, cfg: TrainConfig) -> None:
+        if motion_lib.robot != cfg.robot:
+            raise RpgkitError(f"motion library is for {motion_lib.robot!r} but the config trains {cfg.robot!r}")
+        self.cfg = cfg
+        self.lib = motion_lib
+        self.device = cfg.device
+        ec = cfg.env
+        self.robot = load_robot(
+            cfg.robot, gains=ec.gains, default_pose=ec.default_pose, self_collision=ec.self_collision
+        )
+        self.num_envs = N = cfg.num_envs
+        self.num_actions = J = self.robot.num_joints
+        self.sim = MujocoCpuSim(
+            self.robot,
+            N,
+            decimation=ec.decimation,
+            num_threads=ec.num_threads,
+            randomization=cfg.domain_rand,
+            seed=cfg.seed,
+        )
+        self.dt = self.sim.control_dt
+        self.gen = torch.Generator(device=self.device).manual_seed(cfg.seed)
+        dev = self.device
+        f32 = dict(dtype=torch.float32, device=dev)
+
+        # Skills and their clips.
+        self.skill_names = list(motion_lib.skill_names)
+        self.num_skills = M = len(self.skill_names)
+        self._skill_motions = [motion_lib.motion_ids_of_skill(s).to(dev) for s in self.skill_names]
+        self._skill_of_motion = motion_lib.skill_index(torch.arange(motion_lib.num_motions, device=dev))
+        durations = skill_durations(motion_lib.lengths.to(dev), self._skill_of_motion, M)
+        self.skill_durations_s = durations
+        self.rpg = cfg.rpg
+        if self.rpg.enabled:
+            self.max_episode_length = rpg_episode_steps(durations, self.dt)
+        else:
+            self.max_episode_length = int(torch.ceil(motion_lib.lengths.max() / self.dt).item()) + 1
+
+        # Robot constants.
+        r = self.robot
+        self.default_q = torch.as_tensor(r.default_joint_pos, **f32)
+        self.q_lower, self.q_upper = torch.as_tensor(r.joint_lower, **f32), torch.as_tensor(r.joint_upper, **f32)
+        self.vel_limit = torch.as_tensor(r.velocity_limit, **f32)
+        self.effort_limit = torch.as_tensor(r.effort_limit, **f32)
+        names = list(r.tracked_point_names)
+        self.upper_ids = torch.tensor([names.index(n) for n in R.UPPER_BODY_POINTS], device=dev)
+        self.feet_ids = torch.tensor([names.index(n) for n in R.FEET_POINTS], device=dev)
+
+        # Per-world bookkeeping.
+        self.skill = torch.arange(N, device=dev) % M
+        self.motion_id = torch.zeros(N, dtype=torch.long, device=dev)
+        self.ref_time = torch.zeros(N, **f32)
+        self.ref_yaw = torch.zeros(N, **f32)
+        self.ref_shift = torch.zeros(N, 2, **f32)
+        self.episode_length_buf = torch.zeros(N, dtype=torch.long, device=dev)
+        self.actions = torch.zeros(N, J, **f32)
+        self.last_actions = torch.zeros(N, J, **f32)
+        self.air_time = torch.zeros(N, 2, **f32)
+        self.last_contact = torch.zeros(N, 2, dtype=torch.bool, device=dev)
+        self.next_push = torch.zeros(N, **f32)
+        self.body_dist_limit = ec.body_dist_start
+        self.mean_episode_length = 0.0
+
+        self.actor_obs = ActorObsBuilder(r, N, cfg.obs, dev, generator=self.gen)
+        self.critic_obs = CriticObsBuilder(r, N, cfg.obs, dev)
+        rc = cfg.rewards
+        self.sigma = R.AdaptiveSigma(M, rc.sigma0, rc.sigma_alpha, rc.adaptive_sigma, dev)
+        self.reward_terms = [k for k, w in rc.weights.items() if w != 0.0]
+        self.episode_sums = {k: torch.zeros(N, **f32) for k in self.reward_terms}
+        self._privileged()
+        self._reset(torch.arange(N, device=dev))
+        self._obs = self._compute_obs(torch.arange(N, device=dev))
+
+    # ------------------------------------------------------------------ VecEnv API
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    @property
+    def obs_layout(self) -> dict[str, list[tuple[str, int]]]:
+        return {"policy": self.actor_obs.layout, "critic": self.critic_obs.layout}
+
+    def step(self, actions: torch.Tensor):
+        ec, dev = self.cfg.env, self.device
+        self.last_actions = self.actions
+        self.actions = actions.detach().to(dev).clamp(-ec.action_clip, ec.action_clip)
+        base = self._ref.joint_pos if ec.residual_actions else self.default_q
+        targets = base + self.robot.action_scale * self.actions
+        self.sim.step(targets.double().cpu().numpy())
+        self.episode_length_buf += 1
+        state = self.robot_state()
+
+        rew, terms = self._rewards(state)
+        terminated = self._terminations(state)
+        rew = rew + self.dt * self.cfg.rewards.weights["termination"] * terminated.float()
+        if "termination" in self.episode_sums:
+            terms["termination"] = terminated.float()
+            self.episode_sums["termination"] += self.dt * self.cfg.rewards.weights["termination"] * terminated.float()
+        time_out = self.episode_length_buf >= self.max_episode_length
+
+        # Reference time: +1 step, or +k with probability p_jump.
+        if self.rpg.enabled:
+            k = schedulers.time_jump(self.num_envs, self.rpg.p_jump, self.rpg.max_jump, self.gen, dev)
+        else:
+            k = torch.ones(self.num_envs, dtype=torch.long, device=dev)
+        self.ref_time = self.ref_time + k.float() * self.dt
+        clip_end = self.ref_time > self.lib.lengths[self.motion_id] + 1e-6
+        switched = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
+        if self.rpg.enabled:
+            drawn, new_skill = schedulers.transition(self.skill, self.num_skills, self.rpg.p_trans, self.gen)
+            forced = clip_end & ~drawn  # a finished clip hands over to a random skill too
+            if forced.any():
+                new_skill = torch.where(
+                    forced, torch.randint(self.num_skills, new_skill.shape, generator=self.gen, device=dev), new_skill
+                )
+            switched = (drawn | clip_end) & ~(terminated | time_out)
+        else:
+            time_out = time_out | clip_end
+        dones = terminated | time_out
+
+        self._update_curriculum(dones)
+        extras = {
+            "time_outs": time_out & ~terminated,
+            "switched": switched,
+            "terminated": terminated,
+            "reward_terms": terms,
+        }
+        done_ids = torch.nonzero(dones).flatten()
+        if len(done_ids):
+            extras["episode"] = self._episode_log(done_ids)
+        sw_ids = torch.nonzero(switched).flatten()
+        if len(sw_ids):
+            self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
+        if len(done_ids):
+            self._reset(done_ids)
+        self._push()
+        self._obs = self._compute_obs(done_ids)
+        return self._obs, rew, dones, extras
+
+    # ------------------------------------------------------------------ state
+    def robot_state(self) -> RobotState:
+        s = self.sim
+
+        def t(x):
+            return torch.from_numpy(x).to(self.device, torch.float32)
+
+        return RobotState(
+            root_pos=t(s.root_pos),
+            root_quat=t(s.root_quat),
+            root_lin_vel=t(s.root_lin_vel),
+            root_ang_vel=t(s.root_ang_vel),
+            joint_pos=t(s.joint_pos),
+            joint_vel=t(s.joint_vel),
+            body_pos=t(s.body_pos),
+            body_quat=t(s.body_quat),
+            body_lin_vel=t(s.body_lin_vel),
+            body_ang_vel=t(s.body_ang_vel),
+            last_actions=self.actions,
+        )
+
+    def _reference(self):
+        ref = self.lib.query(self.motion_id, self.ref_time)
+        fut = self.lib.query_future(self.motion_id, self.ref_time, steps=(1, 2), dt=self.dt)
+        return (
+            align_motion_state(ref, self.ref_yaw, self.ref_shift),
+            align_motion_state(fut, self.ref_yaw, self.ref_shift),
+        )
+
+    def _privileged(self) -> None:
+        p = self.sim.params
+        self.com_offset = torch.as_tensor(p.com_offset, dtype=torch.float32, device=self.device)
+        self.mass_scale = torch.as_tensor(p.mass_scale, dtype=torch.float32, device=self.device)
+
+    def _compute_obs(self, reset_ids: torch.Tensor) -> TensorDict:
+        self._ref, self._future = self._reference()
+        state = self.robot_state()
+        phase = self._ref.phase
+        if len(reset_ids):
+            self.actor_obs.reset(reset_ids, state, phase)
+            self.critic_obs.reset(reset_ids, state, phase)
+        actor = self.actor_obs(state, self._ref, self._future, phase)
+        critic = self.critic_obs(state, self._ref, self._future, phase, self.com_offset, self.mass_scale)
+        return TensorDict({"policy": actor, "critic": critic}, batch_size=[self.num_envs], device=self.device)
+
+    # ------------------------------------------------------------------ rewards / terminations
+    def _rewards(self, s: RobotState) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        ref, rc = self._ref, self.cfg.rewards
+        up, ft = self.upper_ids, self.feet_ids
+        errors = {
+            "joint_pos": R.err_joint_pos(s.joint_pos, ref.joint_pos),
+            "joint_vel": R.err_joint_vel(s.joint_vel, ref.joint_vel),
+            "body_pos": R.err_body_pos(s.body_pos, ref.body_pos),
+            "body_rot": R.err_body_rot(s.body_quat, ref.body_quat),
+            "body_vel": R.err_body_pos(s.body_lin_vel, ref.body_lin_vel),
+            "body_ang_vel": R.err_body_pos(s.body_ang_vel, ref.body_ang_vel),
+            "upper_body_pos": R.err_body_pos(s.body_pos[:, up], ref.body_pos[:, up]),
+            "feet_pos": R.err_body_pos(s.body_pos[:, ft], ref.body_pos[:, ft]),
+            "max_joint_pos": R.err_max_joint_pos(s.joint_pos, ref.joint_pos),
+        }
+        terms = self.sigma(self.skill, errors)
+        sim = self.sim
+        tau = torch.from_numpy(sim.joint_torque).to(self.device, torch.float32)
+        force = torch.from_numpy(sim.foot_force).to(self.device, torch.float32)
+        contact = torch.from_numpy(sim.foot_contact).to(self.device)
+        contact_filt = contact | self.last_contact
+        first_contact = (self.air_time > 0) & contact_filt
+        self.air_time += self.dt
+        terms.update(
+            {
+                "joint_pos_limits": R.joint_pos_limits(
+                    s.joint_pos, self.q_lower, self.q_upper, rc.soft_joint_pos_limit
+                ),
+                "joint_vel_limits": R.joint_vel_limits(s.joint_vel, self.vel_limit, rc.soft_joint_vel_limit),
+                "torque_limits": R.torque_limits(tau, self.effort_limit, rc.soft_torque_limit),
+                "feet_contact_forces": R.feet_contact_forces(force, rc.max_contact_force),
+                "feet_air_time": R.feet_air_time(first_contact, self.air_time, rc.air_time_target),
+                "feet_slip": R.feet_slip(s.body_lin_vel[:, ft], force, rc.slip_force_threshold),
+                "torque": R.torque_l2(tau),
+                "collision": torch.from_numpy(sim.collision).to(self.device, torch.float32),
+                "alive": torch.ones(self.num_envs, device=self.device),
+            }
+        )
+        self.air_time *= ~contact_filt
+        self.last_contact = contact
+        total = torch.zeros(self.num_envs, device=self.device)
+        for k in self.reward_terms:
+            if k == "termination":
+                continue
+            r = self.dt * rc.weights[k] * terms[k]
+            self.episode_sums[k] += r
+            total += r
+        return total, terms
+
+    def _terminations(self, s: RobotState) -> torch.Tensor:
+        ec, ref = self.cfg.env, self._ref
+        tilt = torch.linalg.norm(projected_gravity(s.root_quat)[:, :2], dim=-1) > ec.tilt_limit
+        height = (s.root_pos[:, 2] - ref.root_pos[:, 2]).abs() > ec.height_limit
+        far = torch.linalg.norm(s.body_pos - ref.body_pos, dim=-1).amax(-1) > self.body_dist_limit
+        bad = ~torch.isfinite(s.root_pos).all(-1)
+        return tilt | height | far | bad
+
+    def _update_curriculum(self, dones: torch.Tensor) -> None:
+        ec = self.cfg.env
+        if dones.any():
+            lengths = self.episode_length_buf[dones].float().mean().item()
+            self.mean_episode_length = 0.99 * self.mean_episode_length + 0.01 * lengths
+        if self.mean_episode_length > ec.curriculum_up_len:
+            self.body_dist_limit = max(ec.body_dist_min, self.body_dist_limit * (1 - ec.body_dist_degree))
+        elif self.mean_episode_length < ec.curriculum_down_len:
+            self.body_dist_limit = min(ec.body_dist_start, self.body_dist_limit * (1 + ec.body_dist_degree))
+
+    def _episode_log(self, ids: torch.Tensor) -> dict[str, float]:
+        log = {}
+        for k, v in self.episode_sums.items():
+            log[k] = v[ids].mean().item()
+            v[ids] = 0.0
+        log["length"] = self.episode_length_buf[ids].float().mean().item()
+        return log
+
+    # ------------------------------------------------------------------ resets and skill changes
+    def _pick_motions(self, skills: torch.Tensor) -> torch.Tensor:
+        out = torch.empty_like(skills)
+        for m, ids in enumerate(self._skill_motions):
+            sel = skills == m
+            n = int(sel.sum())
+            if n:
+                out[sel] = ids[torch.randint(len(ids), (n,), generator=self.gen, device=self.device)]
+        return out
+
+    def _start_skill(self, ids: torch.Tensor, skills: torch.Tensor, state: RobotState, random_time: bool) -> None:
+        """Point worlds ``ids`` at a clip of ``skills``; frame 0 re-anchored under the robot (transition)."""
+        self.skill[ids] = skills
+        self.motion_id[ids] = self._pick_motions(skills)
+        if random_time:
+            self.ref_time[ids] = self.lib.sample_times(self.motion_id[ids], generator=self.gen)
+            self.ref_yaw[ids] = 0.0
+            self.ref_shift[ids] = 0.0
+        else:
+            self.ref_time[ids] = 0.0
+            first = self.lib.query(self.motion_id[ids], self.ref_time[ids])
+            yaw, shift = anchor_offsets(state.root_pos[ids], state.root_quat[ids], first.root_pos, first.root_quat)
+            self.ref_yaw[ids], self.ref_shift[ids] = yaw, shift
+
+    def _reset(self, ids: torch.Tensor) -> None:
+        """Reference state initialization of worlds ``ids`` (new DR parameters, new skill under RPG)."""
+        if self.rpg.enabled:
+            skills = torch.randint(self.num_skills, ids.shape, generator=self.gen, device=self.device)
+        else:
+            skills = ids % self.num_skills
+        self._start_skill(ids, skills, None, random_time=True)
+        ids_np = ids.cpu().numpy()
+        self.sim.randomize(ids_np)
+        self._privileged()
+        s = self.lib.query(self.motion_id[ids], self.ref_time[ids])
+        ang_body = quat_rotate_inverse(s.root_quat, s.root_ang_vel)
+        root_pos = s.root_pos.clone()
+        root_pos[:, 2] += 0.01  # avoid starting with the feet inside the floor
+        self.sim.set_state(
+            ids_np,
+            *(
+                x.double().cpu().numpy()
+                for x in (root_pos, s.root_quat, s.root_lin_vel, ang_body, s.joint_pos, s.joint_vel)
+            ),
+        )
+        self.episode_length_buf[ids] = 0
+        self.actions[ids] = 0.0
+        self.last_actions[ids] = 0.0
+        self.air_time[ids] = 0.0
+        self.last_contact[ids] = False
+        lo, hi = self.cfg.domain_rand.push_interval_s
+        self.next_push[ids] = lo + (hi - lo) * torch.rand(len(ids), generator=self.gen, device=self.device)
+
+    def _push(self) -> None:
+        dr = self.cfg.domain_rand
+        if not (self.cfg.env.push and dr.enabled and dr.push_max_lin_vel > 0):
+            return
+        due = self.episode_length_buf.float() * self.dt >= self.next_push
+        if not due.any():
+            return
+        ids = torch.nonzero(due).flatten()
+        v = torch.zeros(len(ids), 3)
+        v[:, :2] = (2 * torch.rand(len(ids), 2, generator=self.gen, device=self.device) - 1) * dr.push_max_lin_vel
+        self.sim.push(ids.cpu().numpy(), v.double().numpy())
+        lo, hi = dr.push_interval_s
+        self.next_push[ids] += lo + (hi - lo) * torch.rand(len(ids), generator=self.gen, device=self.device)
+
+    def close(self) -> None:
+        self.sim.close()

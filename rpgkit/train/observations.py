@@ -1,0 +1,306 @@
+"""Observation terms of the expert policies (paper Table "Observation Space"): actor 715, critic 836.
+
+Every term is a small pure function over batched torch tensors. The builders stack them in a fixed,
+documented order and keep the 4-step history, so code outside the training env (the sim2sim
+evaluator, deploy) can build the *identical* vector from its own loop:
+
+    from rpgkit.train.observations import ActorObsBuilder, RobotState
+    builder = ActorObsBuilder(robot, num_envs=1)             # noise off unless noise_scale > 0
+    builder.reset(torch.tensor([0]), state, ref, phase)       # fills the history with the first frame
+    obs = builder(state, ref, future, phase)                  # (1, 715); call once per control step
+
+``state`` is a :class:`RobotState`; ``ref`` is the reference frame the policy must reach at the next
+control step and ``future`` the frames 1 and 2 control steps after it (``MotionState`` of
+``rpgkit.motionlib``, or any object with ``joint_pos``, ``joint_vel``, ``body_pos`` fields: ``future``
+with a K=2 axis after N). ``phase`` (N,) is the reference time of ``ref`` divided by the clip length.
+
+Actor layout (sizes), in order:
+
+====================  ====  =========================================================  =====  =====
+term                  size  definition                                                 scale  noise
+====================  ====  =========================================================  =====  =====
+joint_pos             23    q - q_default [rad]                                        1      0.01
+joint_vel             23    qdot [rad/s]                                               0.05   1.0
+root_ang_vel          3     pelvis angular velocity, body frame [rad/s]                0.25   0.3
+projected_gravity     3     gravity direction in the pelvis frame                      1      0.05
+actions               23    last action (before scaling)                               1      0
+phase                 1     reference time / clip length                               1      0
+history               304   the 6 terms above at t-1, t-2, t-3, t-4 (newest first,     as     as
+                            each step in the order above)                              above  above
+ref_joint_pos         23    reference q - q_default                                    1      0
+ref_joint_vel         23    reference qdot                                             0.05   0
+ref_body_pos          81    27 reference points minus the robot's root, robot heading  1      0
+                            frame (yaw only) [m]
+future_joint_pos      46    reference q - q_default at +1, +2 control steps            1      0
+future_body_pos       162   as ref_body_pos at +1, +2 control steps                    1      0
+====================  ====  =========================================================  =====  =====
+
+The critic sees the same terms without noise, followed by ``root_lin_vel_history`` (15: pelvis linear
+velocity in the body frame x2.0 at t, t-1 .. t-4), ``body_pos_diff`` (81: reference minus robot points,
+heading frame), ``base_com_offset`` (3, m) and ``link_mass_scale`` (22). Noise is uniform in
++-(noise x noise_scale) added before the scale (HumanoidVerse convention); every value is clipped to
++-100.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from rpgkit.robot import Robot
+from rpgkit.train.rotations import quat_rotate, quat_rotate_inverse, yaw_of, yaw_quat
+
+HISTORY_STEPS = 4
+NUM_FUTURE = 2
+CLIP = 100.0
+
+
+@dataclass
+class RobotState:
+    """The robot's measured state, batched (N envs). Torch tensors; world frame unless noted.
+
+    Attributes:
+        root_pos (N,3) m, root_quat (N,4) wxyz, root_lin_vel (N,3) world frame m/s, root_ang_vel (N,3)
+        body frame rad/s, joint_pos/joint_vel (N,J) policy order, body_pos (N,27,3), body_quat (N,27,4),
+        body_lin_vel/body_ang_vel (N,27,3) world frame, last_actions (N,J) the policy's previous output.
+    """
+
+    root_pos: torch.Tensor
+    root_quat: torch.Tensor
+    root_lin_vel: torch.Tensor
+    root_ang_vel: torch.Tensor
+    joint_pos: torch.Tensor
+    joint_vel: torch.Tensor
+    body_pos: torch.Tensor
+    body_quat: torch.Tensor
+    body_lin_vel: torch.Tensor
+    body_ang_vel: torch.Tensor
+    last_actions: torch.Tensor
+
+
+@dataclass(frozen=True)
+class ObsConfig:
+    """Scales and noise of the proprioceptive terms (see module docstring)."""
+
+    joint_vel_scale: float = 0.05
+    ang_vel_scale: float = 0.25
+    lin_vel_scale: float = 2.0
+    noise_joint_pos: float = 0.01
+    noise_joint_vel: float = 1.0
+    noise_ang_vel: float = 0.3
+    noise_gravity: float = 0.05
+    noise_scale: float = 1.0  # multiplies every noise amplitude; 0 disables noise
+
+
+# --- terms: pure functions ---------------------------------------------------------------------
+
+
+def joint_pos_rel(q: torch.Tensor, default_q: torch.Tensor) -> torch.Tensor:
+    return q - default_q
+
+
+def projected_gravity(root_quat: torch.Tensor) -> torch.Tensor:
+    g = torch.tensor([0.0, 0.0, -1.0], dtype=root_quat.dtype, device=root_quat.device).expand(root_quat.shape[0], 3)
+    return quat_rotate_inverse(root_quat, g)
+
+
+def points_in_heading_frame(points: torch.Tensor, root_pos: torch.Tensor, root_quat: torch.Tensor) -> torch.Tensor:
+    """(N, B, 3) world points relative to ``root_pos``, rotated by the inverse of the root's heading."""
+    inv_heading = yaw_quat(-yaw_of(root_quat))[:, None, :]
+    return quat_rotate(inv_heading, points - root_pos[:, None, :])
+
+
+def vectors_in_heading_frame(vec: torch.Tensor, root_quat: torch.Tensor) -> torch.Tensor:
+    inv_heading = yaw_quat(-yaw_of(root_quat))
+    while inv_heading.dim() < vec.dim():
+        inv_heading = inv_heading.unsqueeze(-2)
+    return quat_rotate(inv_heading, vec)
+
+
+def root_lin_vel_body(root_lin_vel: torch.Tensor, root_quat: torch.Tensor) -> torch.Tensor:
+    return quat_rotate_inverse(root_quat, root_lin_vel)
+
+
+# --- layouts -----------------------------------------------------------------------------------
+
+
+def proprio_layout(J: int) -> list[tuple[str, int]]:
+    return [
+        ("joint_pos", J),
+        ("joint_vel", J),
+        ("root_ang_vel", 3),
+        ("projected_gravity", 3),
+        ("actions", J),
+        ("phase", 1),
+    ]
+
+
+def actor_layout(J: int, B: int = 27) -> list[tuple[str, int]]:
+    p = proprio_layout(J)
+    hist = [(f"history/t-{k}/{n}", s) for k in range(1, HISTORY_STEPS + 1) for n, s in p]
+    return (
+        p
+        + hist
+        + [
+            ("ref_joint_pos", J),
+            ("ref_joint_vel", J),
+            ("ref_body_pos", 3 * B),
+            ("future_joint_pos", NUM_FUTURE * J),
+            ("future_body_pos", NUM_FUTURE * 3 * B),
+        ]
+    )
+
+
+def critic_layout(J: int, B: int = 27, num_mass_links: int = 22) -> list[tuple[str, int]]:
+    return actor_layout(J, B) + [
+        ("root_lin_vel_history", 3 * (HISTORY_STEPS + 1)),
+        ("body_pos_diff", 3 * B),
+        ("base_com_offset", 3),
+        ("link_mass_scale", num_mass_links),
+    ]
+
+
+# --- builders ----------------------------------------------------------------------------------
+
+
+class ActorObsBuilder:
+    """Builds the 715-value actor observation and keeps its 4-step history (see module docstring).
+
+    Args:
+        robot: the G1 (joint count and default pose).
+        num_envs: N.
+        cfg: scales and noise; ``ObsConfig(noise_scale=0)`` (the default here) gives clean observations.
+        device: torch device; ``generator`` seeds the noise.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        num_envs: int,
+        cfg: ObsConfig | None = None,
+        device: str = "cpu",
+        generator: torch.Generator | None = None,
+    ) -> None:
+        self.cfg = cfg if cfg is not None else ObsConfig(noise_scale=0.0)
+        self.num_envs, self.J, self.device = num_envs, robot.num_joints, device
+        self.default_q = torch.as_tensor(robot.default_joint_pos, dtype=torch.float32, device=device)
+        self.generator = generator
+        self.proprio_dim = sum(s for _, s in proprio_layout(self.J))
+        self.history = torch.zeros(num_envs, HISTORY_STEPS, self.proprio_dim, device=device)
+        c = self.cfg
+        J = self.J
+        self._noise = (
+            torch.cat(
+                [
+                    torch.full((J,), c.noise_joint_pos),
+                    torch.full((J,), c.noise_joint_vel),
+                    torch.full((3,), c.noise_ang_vel),
+                    torch.full((3,), c.noise_gravity),
+                    torch.zeros(J + 1),
+                ]
+            ).to(device)
+            * c.noise_scale
+        )
+        self._scale = torch.cat(
+            [
+                torch.ones(J),
+                torch.full((J,), c.joint_vel_scale),
+                torch.full((3,), c.ang_vel_scale),
+                torch.ones(3 + J + 1),
+            ]
+        ).to(device)
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        return actor_layout(self.J)
+
+    @property
+    def dim(self) -> int:
+        return sum(s for _, s in self.layout)
+
+    def proprio(self, state: RobotState, phase: torch.Tensor, noisy: bool = True) -> torch.Tensor:
+        """(N, 76): the six proprioceptive terms, scaled (and noisy when configured)."""
+        raw = torch.cat(
+            [
+                joint_pos_rel(state.joint_pos, self.default_q),
+                state.joint_vel,
+                state.root_ang_vel,
+                projected_gravity(state.root_quat),
+                state.last_actions,
+                phase[:, None],
+            ],
+            dim=-1,
+        )
+        if noisy and self.cfg.noise_scale > 0:
+            u = torch.rand(raw.shape, generator=self.generator, device=raw.device)
+            raw = raw + (2.0 * u - 1.0) * self._noise
+        return raw * self._scale
+
+    def reference(self, state: RobotState, ref, future) -> torch.Tensor:
+        """(N, 335): reference joints, points and the two future frames."""
+        N = state.joint_pos.shape[0]
+        fut_q = (future.joint_pos - self.default_q).reshape(N, -1)
+        fut_p = points_in_heading_frame(future.body_pos.reshape(N, -1, 3), state.root_pos, state.root_quat)
+        ref_p = points_in_heading_frame(ref.body_pos, state.root_pos, state.root_quat)
+        return torch.cat(
+            [
+                joint_pos_rel(ref.joint_pos, self.default_q),
+                ref.joint_vel * self.cfg.joint_vel_scale,
+                ref_p.reshape(N, -1),
+                fut_q,
+                fut_p.reshape(N, -1),
+            ],
+            dim=-1,
+        )
+
+    def reset(self, ids: torch.Tensor, state: RobotState, phase: torch.Tensor) -> None:
+        """Fill the history of envs ``ids`` with their current proprioception (state/phase are full-N)."""
+        p = self.proprio(state, phase)[ids]
+        self.history[ids] = p[:, None, :].expand(-1, HISTORY_STEPS, -1)
+
+    def _stack(self, current: torch.Tensor, ref_part: torch.Tensor) -> torch.Tensor:
+        obs = torch.cat([current, self.history.flatten(1), ref_part], dim=-1)
+        self.history = torch.cat([current[:, None], self.history[:, :-1]], dim=1)
+        return obs.clamp(-CLIP, CLIP)
+
+    def __call__(self, state: RobotState, ref, future, phase: torch.Tensor) -> torch.Tensor:
+        """(N, 715) actor observation; pushes this step into the history."""
+        return self._stack(self.proprio(state, phase), self.reference(state, ref, future))
+
+
+class CriticObsBuilder(ActorObsBuilder):
+    """The 836-value critic observation: clean actor terms + privileged terms (module docstring)."""
+
+    def __init__(
+        self, robot: Robot, num_envs: int, cfg: ObsConfig | None = None, device: str = "cpu", num_mass_links: int = 22
+    ) -> None:
+        base = cfg if cfg is not None else ObsConfig()
+        super().__init__(robot, num_envs, ObsConfig(**{**base.__dict__, "noise_scale": 0.0}), device)
+        self.lin_vel_scale = base.lin_vel_scale
+        self.num_mass_links = num_mass_links
+        self.lin_vel_history = torch.zeros(num_envs, HISTORY_STEPS, 3, device=device)
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        return critic_layout(self.J, num_mass_links=self.num_mass_links)
+
+    def reset(self, ids, state, phase) -> None:
+        super().reset(ids, state, phase)
+        v = root_lin_vel_body(state.root_lin_vel, state.root_quat)[ids] * self.lin_vel_scale
+        self.lin_vel_history[ids] = v[:, None, :].expand(-1, HISTORY_STEPS, -1)
+
+    def __call__(
+        self, state, ref, future, phase, com_offset: torch.Tensor = None, mass_scale: torch.Tensor = None
+    ) -> torch.Tensor:
+        N = state.joint_pos.shape[0]
+        actor_part = super().__call__(state, ref, future, phase)
+        v = root_lin_vel_body(state.root_lin_vel, state.root_quat) * self.lin_vel_scale
+        lin = torch.cat([v, self.lin_vel_history.flatten(1)], dim=-1)
+        self.lin_vel_history = torch.cat([v[:, None], self.lin_vel_history[:, :-1]], dim=1)
+        diff = vectors_in_heading_frame(ref.body_pos - state.body_pos, state.root_quat).reshape(N, -1)
+        if com_offset is None:
+            com_offset = torch.zeros(N, 3, device=self.device)
+        if mass_scale is None:
+            mass_scale = torch.ones(N, self.num_mass_links, device=self.device)
+        return torch.cat([actor_part, lin, diff, com_offset, mass_scale], dim=-1).clamp(-CLIP, CLIP)

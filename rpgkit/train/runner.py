@@ -1,0 +1,440 @@
+"""The multi-expert PPO runner of RPG (paper Algorithm 1).
+
+All experts (one per skill) live together; in every control step each world's *active* expert (the
+expert of its current skill) acts, so actions are computed per expert on the worlds it controls
+(index masks, one batched forward per expert). Each transition belongs to the expert that acted; it is
+used only by that expert's PPO update. When a world switches skill (an RPG transition) the acting
+expert's trajectory ends there: like a time-out it is bootstrapped with that expert's value of the
+state, and the new expert's trajectory starts at the next step. Returns/advantages are GAE over the
+whole (T, N) rollout with these cuts; every expert's update is rsl-rl-lib's ``PPO.update`` on a
+storage that holds exactly its own transitions (asymmetric actor-critic: actor 715, critic 836).
+
+Run folder: ``config.yaml``, ``experts/<skill>/model_<iter>.pt`` + ``latest.pt``, ``tb/`` (TensorBoard),
+``metrics.csv`` (one row per iteration), ``runner_state.pt`` (curriculum/sigma/RNG for ``--resume``).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from rsl_rl.algorithms import PPO
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
+
+from rpgkit.errors import RpgkitError
+from rpgkit.train.checkpoint import atomic_torch_save, build_actor, git_revision
+from rpgkit.train.config import TrainConfig
+from rpgkit.train.rewards import TRACKING_TERMS
+
+
+class MultiExpertRunner:
+    """Trains one PPO expert per skill of ``env`` (a :class:`~rpgkit.train.env.TrackingEnv`).
+
+    Args:
+        env: the tracking env (its ``skill`` buffer says which expert is active in each world).
+        cfg: the resolved training config (saved into ``run_dir/config.yaml``).
+        run_dir: output folder.
+        log: print a progress line every iteration (rich).
+    """
+
+    def __init__(self, env, cfg: TrainConfig, run_dir: str | os.PathLike, log: bool = True) -> None:
+        self.env, self.cfg, self.run_dir, self.log = env, cfg, Path(run_dir), log
+        self.device = cfg.device
+        pc = cfg.ppo
+        torch.manual_seed(cfg.seed)
+        torch.set_num_threads(cfg.torch_threads)  # more threads than free cores slows small MLPs down
+        torch.set_flush_denormal(True)
+        obs = env.get_observations()
+        self.obs_dims = {k: obs[k].shape[-1] for k in ("policy", "critic")}
+        self.skills = list(env.skill_names)
+        self.algs: list[PPO] = []
+        for _ in self.skills:
+            actor, critic = build_actor(
+                self.obs_dims["policy"],
+                env.num_actions,
+                pc.actor_hidden_dims,
+                pc.activation,
+                pc.init_noise_std,
+                pc.obs_normalization,
+                critic_dim=self.obs_dims["critic"],
+            )
+            if tuple(pc.critic_hidden_dims) != tuple(pc.actor_hidden_dims):
+                from rsl_rl.models import MLPModel
+
+                groups = {"actor": ["policy"], "critic": ["critic"]}
+                critic = MLPModel(
+                    obs[:1],
+                    groups,
+                    "critic",
+                    1,
+                    hidden_dims=list(pc.critic_hidden_dims),
+                    activation=pc.activation,
+                    obs_normalization=pc.obs_normalization,
+                )
+            self.algs.append(
+                PPO(
+                    actor,
+                    critic,
+                    None,
+                    num_learning_epochs=pc.num_learning_epochs,
+                    num_mini_batches=pc.num_mini_batches,
+                    clip_param=pc.clip_param,
+                    gamma=pc.gamma,
+                    lam=pc.lam,
+                    value_loss_coef=pc.value_loss_coef,
+                    entropy_coef=pc.entropy_coef,
+                    learning_rate=pc.learning_rate,
+                    max_grad_norm=pc.max_grad_norm,
+                    schedule=pc.schedule,
+                    desired_kl=pc.desired_kl,
+                    device=self.device,
+                )
+            )
+        self.iteration = 0
+        self.env_steps = 0
+        self.wall_s = 0.0
+        self._writer = None
+        self._episode_stats: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ acting
+    @torch.no_grad()
+    def act(self, obs: TensorDict, skill: torch.Tensor, stochastic: bool = True):
+        """Actions (N, J) of each world's active expert, plus (values, log_prob, mean, std) for storage."""
+        N, J = obs.batch_size[0], self.env.num_actions
+        actions = torch.zeros(N, J, device=self.device)
+        values = torch.zeros(N, device=self.device)
+        logp = torch.zeros(N, device=self.device)
+        mean = torch.zeros(N, J, device=self.device)
+        std = torch.ones(N, J, device=self.device)
+        for m, alg in enumerate(self.algs):
+            ids = torch.nonzero(skill == m).flatten()
+            if len(ids) == 0:
+                continue
+            o = obs[ids]
+            a = alg.actor(o, stochastic_output=stochastic)
+            actions[ids] = a
+            values[ids] = alg.critic(o).squeeze(-1)
+            if stochastic:
+                logp[ids] = alg.actor.get_output_log_prob(a)
+                mu, sd = alg.actor.output_distribution_params
+                mean[ids], std[ids] = mu, sd
+        return actions, values, logp, mean, std
+
+    # ------------------------------------------------------------------ training loop
+    def learn(self, iterations: int) -> None:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        pc, env = self.cfg.ppo, self.env
+        T, N, J, M = pc.num_steps_per_env, env.num_envs, env.num_actions, len(self.algs)
+        self._open_logs()
+        obs = env.get_observations()
+        start_it = self.iteration
+        progress = Progress(
+            TextColumn("[bold]iter {task.completed:.0f}/{task.total:.0f}"),
+            BarColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.description}"),
+            disable=not self.log,
+            transient=False,
+        )
+        with progress:
+            task = progress.add_task("", total=start_it + iterations, completed=start_it)
+            for _ in range(iterations):
+                t0 = time.perf_counter()
+                buf_obs = TensorDict(
+                    {k: torch.zeros(T, N, d, device=self.device) for k, d in self.obs_dims.items()}, batch_size=[T, N]
+                )
+                buf = {k: torch.zeros(T, N, device=self.device) for k in ("values", "logp", "rewards", "cut", "done")}
+                buf_actions = torch.zeros(T, N, J, device=self.device)
+                buf_mean = torch.zeros(T, N, J, device=self.device)
+                buf_std = torch.zeros(T, N, J, device=self.device)
+                buf_skill = torch.zeros(T, N, dtype=torch.long, device=self.device)
+                term_sums = torch.zeros(M, len(TRACKING_TERMS), device=self.device)
+                ep_logs: list[dict] = []
+                for t in range(T):
+                    skill = env.skill.clone()
+                    a, v, lp, mu, sd = self.act(obs, skill)
+                    buf_obs[t] = obs
+                    buf_actions[t], buf_mean[t], buf_std[t], buf_skill[t] = a, mu, sd, skill
+                    buf["values"][t], buf["logp"][t] = v, lp
+                    obs, rew, dones, extras = env.step(a)
+                    # Time-outs and skill switches end the acting expert's trajectory without a terminal
+                    # state: bootstrap with its value (rsl-rl's time-out rule).
+                    boot = extras["time_outs"] | extras["switched"]
+                    buf["rewards"][t] = rew + pc.gamma * v * boot.float()
+                    buf["cut"][t] = (dones | extras["switched"]).float()
+                    buf["done"][t] = dones.float()
+                    terms = torch.stack([extras["reward_terms"][k] for k in TRACKING_TERMS], dim=-1)
+                    term_sums.index_add_(0, skill, terms)
+                    if "episode" in extras:
+                        ep_logs.append({**extras["episode"], "_n": int(dones.sum())})
+                collect_s = time.perf_counter() - t0
+                last_values = self.act(obs, env.skill, stochastic=False)[1]
+                returns, adv = self._gae(buf["rewards"], buf["values"], buf["cut"], last_values)
+                t1 = time.perf_counter()
+                losses = self._update(
+                    buf_obs, buf_actions, buf["values"], returns, adv, buf["logp"], buf_mean, buf_std, buf_skill
+                )
+                learn_s = time.perf_counter() - t1
+                self.iteration += 1
+                self.env_steps += T * N
+                it_s = time.perf_counter() - t0
+                self.wall_s += it_s
+                counts = torch.bincount(buf_skill.flatten(), minlength=M).float()
+                row = self._metrics(
+                    buf["rewards"], buf_skill, counts, term_sums, ep_logs, losses, T * N / it_s, collect_s, learn_s
+                )
+                self._write_row(row)
+                progress.update(
+                    task,
+                    completed=self.iteration,
+                    description=(
+                        f"reward/step {row['mean_reward']:.3f}  ep_len {row['mean_episode_length']:.1f}  "
+                        f"track {row['mean_tracking']:.3f}  {row['env_steps_per_s']:.0f} steps/s"
+                    ),
+                )
+                if self.iteration % self.cfg.save_interval == 0:
+                    self.save()
+        self.save()
+        if self._writer is not None:
+            self._writer.flush()
+
+    def _gae(self, rewards, values, cut, last_values):
+        pc = self.cfg.ppo
+        T = rewards.shape[0]
+        adv = torch.zeros_like(rewards)
+        running = torch.zeros_like(last_values)
+        for t in reversed(range(T)):
+            next_v = last_values if t == T - 1 else values[t + 1]
+            keep = 1.0 - cut[t]
+            delta = rewards[t] + keep * pc.gamma * next_v - values[t]
+            running = delta + keep * pc.gamma * pc.lam * running
+            adv[t] = running
+        return adv + values, adv
+
+    def _update(self, obs, actions, values, returns, adv, logp, mean, std, skill) -> list[dict]:
+        losses = []
+        flat_skill = skill.flatten()
+        fo = obs.flatten(0, 1)
+        for m, alg in enumerate(self.algs):
+            ids = torch.nonzero(flat_skill == m).flatten()
+            if len(ids) < 2 * alg.num_mini_batches:
+                losses.append({})
+                continue
+            n = len(ids)
+            o = fo[ids]
+            st = RolloutStorage("rl", n, 1, o, [self.env.num_actions], self.device)
+            st.observations[0] = o
+            st.actions[0] = actions.flatten(0, 1)[ids]
+            st.values[0] = values.flatten()[ids, None]
+            st.returns[0] = returns.flatten()[ids, None]
+            a = adv.flatten()[ids]
+            st.advantages[0] = ((a - a.mean()) / (a.std() + 1e-8))[:, None]
+            st.actions_log_prob[0] = logp.flatten()[ids, None]
+            st.distribution_params = (mean.flatten(0, 1)[ids][None], std.flatten(0, 1)[ids][None])
+            st.step = 1
+            alg.storage = st
+            alg.train_mode()
+            out = alg.update()
+            out["learning_rate"] = alg.learning_rate
+            out["action_std"] = float(alg.actor.distribution.std_param.detach().mean())
+            losses.append(out)
+        return losses
+
+    # ------------------------------------------------------------------ logging
+    def _metrics(self, rewards, skill, counts, term_sums, ep_logs, losses, sps, collect_s, learn_s) -> dict:
+        env = self.env
+        row = {
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "wall_s": round(self.wall_s, 2),
+            "env_steps_per_s": sps,
+            "collect_s": collect_s,
+            "learn_s": learn_s,
+            "mean_reward": rewards.mean().item(),
+            "body_dist_limit": env.body_dist_limit,
+        }
+        n_ep = sum(e["_n"] for e in ep_logs)
+        if n_ep:
+            for k in ep_logs[0]:
+                if k != "_n":
+                    self._episode_stats[k] = sum(e[k] * e["_n"] for e in ep_logs) / n_ep
+        row["episodes_done"] = n_ep
+        row["mean_episode_length"] = self._episode_stats.get("length", float("nan"))
+        for k, v in self._episode_stats.items():
+            if k != "length":
+                row[f"episode/{k}"] = v
+        means = term_sums / counts.clamp(min=1)[:, None]
+        w = self.cfg.rewards.weights
+        weights = torch.tensor([w[k] for k in TRACKING_TERMS], device=self.device)
+        tracking = (means * weights).sum(-1) / weights.sum()  # weighted mean of the exp terms, in [0, 1]
+        seen = counts > 0
+        row["mean_tracking"] = float((tracking[seen] * counts[seen]).sum() / counts[seen].sum())
+        for m, s in enumerate(self.skills):
+            row[f"{s}/samples"] = int(counts[m])
+            row[f"{s}/tracking"] = float(tracking[m])
+            row[f"{s}/reward"] = float(rewards.flatten()[skill.flatten() == m].mean()) if counts[m] else float("nan")
+            for i, k in enumerate(TRACKING_TERMS):
+                row[f"{s}/r_{k}"] = float(means[m, i])
+            for k, v in losses[m].items():
+                row[f"{s}/{k}"] = v
+        return row
+
+    def _open_logs(self) -> None:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        cfg_path = self.run_dir / "config.yaml"
+        text = yaml.safe_dump(
+            {"config": self.cfg.to_dict(), "skills": self.skills, "git_revision": git_revision()}, sort_keys=False
+        )
+        tmp = cfg_path.with_suffix(".yaml.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, cfg_path)
+        if self._writer is None:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self._writer = SummaryWriter(str(self.run_dir / "tb"))
+            except ImportError:  # pragma: no cover - tensorboard is a dependency
+                self._writer = None
+
+    def _write_row(self, row: dict) -> None:
+        path = self.run_dir / "metrics.csv"
+        fields = list(row)
+        exists = path.is_file() and path.stat().st_size > 0
+        if exists:
+            with path.open() as f:
+                header = next(csv.reader(f), [])
+            if header != fields:  # a new column appeared (e.g. first losses): rewrite with the union
+                rows = list(csv.DictReader(path.open()))
+                fields = header + [k for k in fields if k not in header]
+                with path.open("w", newline="") as f:
+                    wr = csv.DictWriter(f, fieldnames=fields)
+                    wr.writeheader()
+                    wr.writerows(rows)
+        else:
+            header = fields
+        with path.open("a", newline="") as f:
+            wr = csv.DictWriter(f, fieldnames=fields if exists else header, extrasaction="ignore")
+            if not exists:
+                wr.writeheader()
+            wr.writerow(row)
+        if self._writer is not None:
+            for k, v in row.items():
+                if k != "iteration" and isinstance(v, (int, float)) and np.isfinite(v):
+                    self._writer.add_scalar(k, v, self.iteration)
+
+    # ------------------------------------------------------------------ checkpoints
+    def expert_checkpoint(self, m: int) -> dict:
+        env, cfg, alg = self.env, self.cfg, self.algs[m]
+        r = env.robot
+        saved = alg.save()
+        norm = alg.actor.obs_normalizer
+        return {
+            "version": 1,
+            **saved,
+            "iteration": self.iteration,
+            "skill": self.skills[m],
+            "obs_layout": env.obs_layout,
+            "joint_names": list(r.joint_names),
+            "kp": r.kp.tolist(),
+            "kd": r.kd.tolist(),
+            "action_scale": r.action_scale,
+            "default_joint_pos": r.default_joint_pos.tolist(),
+            "robot": r.variant,
+            "gains": cfg.env.gains,
+            "config": cfg.to_dict(),
+            "git_revision": git_revision(),
+            "actor_hidden_dims": list(cfg.ppo.actor_hidden_dims),
+            "activation": cfg.ppo.activation,
+            "obs_normalizer": {"mean": norm.mean.clone(), "std": norm.std.clone()}
+            if cfg.ppo.obs_normalization
+            else None,
+            "sigma": {
+                "terms": list(env.sigma.terms),
+                "sigma": env.sigma.sigma[m].clone(),
+                "ema": env.sigma.ema[m].clone(),
+            },
+            "learning_rate": alg.learning_rate,
+        }
+
+    def save(self) -> None:
+        for m, skill in enumerate(self.skills):
+            ck = self.expert_checkpoint(m)
+            d = self.run_dir / "experts" / skill
+            atomic_torch_save(ck, d / f"model_{self.iteration}.pt")
+            atomic_torch_save(ck, d / "latest.pt")
+        env = self.env
+        atomic_torch_save(
+            {
+                "iteration": self.iteration,
+                "env_steps": self.env_steps,
+                "wall_s": self.wall_s,
+                "body_dist_limit": env.body_dist_limit,
+                "mean_episode_length": env.mean_episode_length,
+                "sigma": env.sigma.state_dict(),
+                "episode_stats": self._episode_stats,
+                "torch_rng": torch.get_rng_state(),
+                "env_rng": env.gen.get_state(),
+                "sim_rng": env.sim.rng.bit_generator.state,
+            },
+            self.run_dir / "runner_state.pt",
+        )
+
+    def resume(self) -> None:
+        """Load every expert's ``latest.pt`` and the runner state of ``run_dir``."""
+        state_path = self.run_dir / "runner_state.pt"
+        if not state_path.is_file():
+            raise RpgkitError(f"--resume: {state_path} not found (nothing to resume in {self.run_dir})")
+        st = torch.load(state_path, map_location="cpu", weights_only=False)
+        for m, skill in enumerate(self.skills):
+            p = self.run_dir / "experts" / skill / "latest.pt"
+            if not p.is_file():
+                raise RpgkitError(f"--resume: {p} not found; skills of this run: {self.skills}")
+            ck = torch.load(p, map_location="cpu", weights_only=False)
+            self.algs[m].load(ck, None, strict=True)
+            self.algs[m].learning_rate = ck.get("learning_rate", self.algs[m].learning_rate)
+        env = self.env
+        self.iteration, self.env_steps, self.wall_s = st["iteration"], st["env_steps"], st["wall_s"]
+        env.body_dist_limit, env.mean_episode_length = st["body_dist_limit"], st["mean_episode_length"]
+        env.sigma.load_state_dict(st["sigma"])
+        self._episode_stats = dict(st.get("episode_stats", {}))
+        torch.set_rng_state(st["torch_rng"])
+        env.gen.set_state(st["env_rng"])
+        env.sim.rng.bit_generator.state = st["sim_rng"]
+
+
+def train_experts(
+    motions, run_dir: str | os.PathLike, cfg: TrainConfig, resume: bool = False, log: bool = True
+) -> MultiExpertRunner:
+    """Load ``motions`` (manifest, folder, file or list), build the env and train ``cfg.iterations``.
+
+    With ``resume`` the run in ``run_dir`` continues from its latest checkpoints (the config stored
+    there is used, with ``cfg.iterations`` more iterations).
+    """
+    from rpgkit.motionlib import MotionLib
+    from rpgkit.train.env import TrackingEnv
+
+    run_dir = Path(run_dir)
+    if resume:
+        stored = run_dir / "config.yaml"
+        if not stored.is_file():
+            raise RpgkitError(f"--resume: {stored} not found (nothing to resume in {run_dir})")
+        data = yaml.safe_load(stored.read_text())
+        cfg = TrainConfig.from_dict(data["config"], str(stored)).replace(iterations=cfg.iterations)
+    elif (run_dir / "runner_state.pt").is_file():
+        raise RpgkitError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --out")
+    torch.set_num_threads(cfg.torch_threads)
+    lib = MotionLib.load(motions, robot=cfg.robot, device=cfg.device)
+    env = TrackingEnv(lib, cfg)
+    runner = MultiExpertRunner(env, cfg, run_dir, log=log)
+    if resume:
+        runner.resume()
+    runner.learn(cfg.iterations)
+    env.close()
+    return runner
