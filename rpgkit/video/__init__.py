@@ -10,8 +10,8 @@ from rpgkit.video.fit import FitConfig, VideoFit, fit_track
 from rpgkit.video.pipeline import VideoRun, video_to_clip
 from rpgkit.video.pose import (
     LANDMARK_NAMES,
-    LandmarkTrack,
     Landmarks33,
+    LandmarkTrack,
     PoseBackend,
     backend_names,
     load_landmarks,

@@ -29,6 +29,7 @@ from rpgkit.video.pose import LandmarkTrack
 from rpgkit.video.reader import VideoError
 from rpgkit.video.temporal import fill_gaps, lowpass
 
+_J = {n: i for i, n in enumerate(smpl.JOINT_NAMES)}
 GAP_WEIGHT = 0.05  # IK weight of interpolated (never seen) joint targets
 
 
@@ -40,7 +41,9 @@ class FitConfig:
     focal_px: float | None = None  # camera focal length; None: the image diagonal (53 deg diagonal FoV)
     min_visibility: float = 0.5  # landmarks below are treated as missing and filled
     joint_cutoff_hz: float = 6.0  # zero-lag low-pass of body joints (hip-centred)
-    root_cutoff_hz: float = 3.0  # zero-lag low-pass of the root track from the image
+    hand_cutoff_hz: float = 3.0  # the hand joints (from finger knuckle landmarks, the noisiest)
+    root_cutoff_hz: float = 3.0  # zero-lag low-pass of the root track across the image
+    depth_cutoff_hz: float = 1.5  # ... and along the camera axis, where the monocular depth is noisy
     ik_iterations: int = 10
     contact_speed: float = 0.3  # m/s: 3D ankle speed under which feet count as still (gravity estimate)
     stand_speed: float = 0.2  # body heights/s: foot landmarks slower than this in the image stand still
@@ -128,8 +131,13 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     cam = PinholeCamera.default_for(*track.image_size, focal_px=cfg.focal_px)
     root = solve_root_translation(world * scale, image, vis, cam)
     root = fill_gaps(root[:, None], np.isfinite(root[:, None, 0]))[:, 0]
-    root = lowpass(root, fps, cfg.root_cutoff_hz)
-    joints_cam = lowpass(joints_local, fps, cfg.joint_cutoff_hz) + root[:, None]
+    root = np.concatenate([lowpass(root[:, :2], fps, cfg.root_cutoff_hz),
+                           lowpass(root[:, 2:], fps, cfg.depth_cutoff_hz)], axis=1)
+    body = lowpass(joints_local, fps, cfg.joint_cutoff_hz)
+    for hand, wrist in ((_J["left_hand"], _J["left_wrist"]), (_J["right_hand"], _J["right_wrist"])):
+        body[:, hand] = body[:, wrist] + lowpass(joints_local[:, hand] - joints_local[:, wrist], fps,
+                                                 cfg.hand_cutoff_hz)
+    joints_cam = body + root[:, None]
 
     grounding = estimate_grounding(joints_cam, fps, offsets, cfg.contact_speed)
     targets = grounding.to_world(joints_cam)

@@ -183,8 +183,8 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
 
     err = cost(pos)
     lam = np.full(T, damping)
-    it = 0
-    for it in range(1, iterations + 1):
+    done = 0
+    for done in range(1, iterations + 1):  # noqa: B007 (reported)
         J = _jacobian(pos) * np.repeat(sw, 3, axis=1)[:, :, None]
         r = ((targets - pos) * sw[..., None]).reshape(T, -1)
         JtJ = np.swapaxes(J, 1, 2) @ J
@@ -215,4 +215,4 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
             break
     poses = Rotation.from_matrix(local.reshape(-1, 3, 3)).as_rotvec().reshape(T, NJ, 3)
     offsets = np.asarray(offsets, dtype=np.float64)
-    return IKResult(poses, root - offsets[0], pos, np.linalg.norm(targets - pos, axis=-1), it)
+    return IKResult(poses, root - offsets[0], pos, np.linalg.norm(targets - pos, axis=-1), done)

@@ -100,7 +100,7 @@ def _cache_matches(track: LandmarkTrack, reader: VideoReader) -> bool:
 
 def video_to_clip(path: str | os.PathLike, frames: FrameRange = FrameRange(), cfg: FitConfig = FitConfig(),
                   backend: str = "mediapipe", landmarks_path: str | os.PathLike | None = None,
-                  progress=None, **backend_kwargs) -> VideoRun:
+                  progress=None, backend_kwargs: dict | None = None) -> VideoRun:
     """Fit an SMPL clip to the person in a video. Raises :class:`VideoError` on bad input or nobody seen."""
     t0 = time.perf_counter()
     reader = VideoReader(path, frames)
@@ -110,7 +110,7 @@ def video_to_clip(path: str | os.PathLike, frames: FrameRange = FrameRange(), cf
         if _cache_matches(cached, reader):
             track, reused = cached, True
     if track is None:
-        track, pose_s = estimate_landmarks(reader, backend, progress, **backend_kwargs)
+        track, pose_s = estimate_landmarks(reader, backend, progress, **(backend_kwargs or {}))
         if landmarks_path is not None:
             save_landmarks(track, landmarks_path)
     if not track.detected.any():

@@ -14,6 +14,7 @@ Others (a user-supplied ONNX model, GVHMR/WHAM results) register with :func:`reg
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from collections.abc import Callable, Iterable
@@ -90,6 +91,24 @@ class PoseBackend(Protocol):
     def close(self) -> None: ...
 
 
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence C++ libraries that write to file descriptor 2 directly (not via Python)."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no real stderr (embedded use)
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 class MediaPipePose:
     """MediaPipe Pose (BlazePose GHUM, full model) in video mode: detection once, then tracking.
 
@@ -104,7 +123,9 @@ class MediaPipePose:
                  smooth_landmarks: bool = False) -> None:
         import warnings
 
-        with warnings.catch_warnings():  # protobuf deprecation noise from mediapipe's import
+        os.environ.setdefault("GLOG_minloglevel", "2")  # MediaPipe's C++ start-up chatter
+        warnings.filterwarnings("ignore", message=".*GetPrototype.*")  # protobuf, on every process()
+        with warnings.catch_warnings(), _quiet_stderr():
             warnings.simplefilter("ignore")
             from mediapipe.python.solutions import pose as mp_pose
 
@@ -112,6 +133,9 @@ class MediaPipePose:
                                       smooth_landmarks=smooth_landmarks, enable_segmentation=False,
                                       min_detection_confidence=min_detection_confidence,
                                       min_tracking_confidence=min_tracking_confidence)
+            # the first call creates the TFLite delegates (and prints about it); an empty frame
+            # finds nobody, so the tracker starts fresh on the first real frame
+            self._pose.process(np.zeros((64, 64, 3), np.uint8))
 
     def __call__(self, rgb: np.ndarray) -> Landmarks33 | None:
         h, w = rgb.shape[:2]

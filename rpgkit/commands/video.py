@@ -1,0 +1,65 @@
+"""``rpgkit video``: monocular video -> SMPL human clip (.npz), with optional report and preview."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from rpgkit.commands._common import user_errors
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("video")
+    def video(
+        video_path: Path = typer.Argument(..., help="Input video (mp4, avi, mov, webm, mkv)."),
+        out: Path = typer.Option(..., "--out", "-o", help="Human clip .npz to write (input of rpgkit retarget)."),
+        start: int = typer.Option(0, help="First frame to use."),
+        end: int = typer.Option(None, help="Stop before this frame (default: the end of the video)."),
+        stride: int = typer.Option(1, help="Use every N-th frame (the clip's fps is the video's / N)."),
+        backend: str = typer.Option("mediapipe", help="Pose backend: mediapipe, or npz (with --landmarks)."),
+        landmarks: Path = typer.Option(None, help="Landmark cache .npz: reused when it matches, else written."),
+        height: float = typer.Option(None, help="The person's stature in m (default: the pose model's scale)."),
+        focal: float = typer.Option(None, help="Camera focal length in px (default: the image diagonal)."),
+        cutoff: float = typer.Option(6.0, help="Zero-lag low-pass cut-off for body joints, Hz."),
+        no_pin_feet: bool = typer.Option(False, "--no-pin-feet", help="Keep the image's root track as is."),
+        report: Path = typer.Option(None, help="Write quality figures (JSON) here."),
+        preview: Path = typer.Option(None, help="Write a preview mp4: skeleton over the video + 3D view."),
+    ) -> None:
+        """Fit an SMPL clip (poses, trans, joints, confidence) to the person in a video, on the CPU."""
+        console = Console(stderr=True)
+        with user_errors():
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            from rpgkit.video import FitConfig, FrameRange, build_report, video_to_clip, write_report
+            from rpgkit.video.preview import render_preview
+
+            frames = FrameRange(start, end, stride)
+            cfg = FitConfig(height_m=height, focal_px=focal, joint_cutoff_hz=cutoff, pin_feet=not no_pin_feet)
+            kwargs = {"path": landmarks} if backend == "npz" and landmarks is not None else {}
+            cache = None if backend == "npz" else landmarks
+            cols = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+            with Progress(*cols, console=console, transient=True) as bar:
+                task = bar.add_task("pose", total=None)
+                run = video_to_clip(video_path, frames, cfg, backend=backend, landmarks_path=cache,
+                                    progress=lambda n, total: bar.update(task, completed=n, total=total),
+                                    backend_kwargs=kwargs)
+            fit = run.fit
+            fit.clip.save(out)
+            rep = build_report(fit, run.wall_s, run.pose_s or None)
+            console.print(f"wrote {out}: {rep['frames']} frames at {rep['fps']:.2f} fps, detected "
+                          f"{100 * rep['detected_frac']:.1f}%, {rep['fps_processed']:.1f} frames/s"
+                          f"{' (landmarks reused)' if run.reused_landmarks else ''}", highlight=False)
+            console.print(f"  reprojection {rep['reprojection_px_mean']:.1f} px, jitter {rep['jitter']:.2f} m/s^2, "
+                          f"feet on ground {rep['foot_ground_err_mm']:.1f} mm, stature {rep['stature_m']:.2f} m, "
+                          f"gravity from {rep['gravity_from']}", highlight=False)
+            if report is not None:
+                write_report(rep, report)
+                console.print(f"wrote {report}", highlight=False)
+            if preview is not None:
+                with Progress(*cols, console=console, transient=True) as bar:
+                    task = bar.add_task("preview", total=fit.clip.num_frames)
+                    render_preview(fit, video_path, preview, frames,
+                                   progress=lambda n, total: bar.update(task, completed=n))
+                console.print(f"wrote {preview}", highlight=False)
