@@ -1,0 +1,83 @@
+"""RPG randomization inside the env: transition rate, jump sizes, episode length rule, re-anchoring."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from _train_helpers import tiny_cfg, two_skill_lib
+
+from rpgkit.train.env import TrackingEnv
+from rpgkit.train.rotations import yaw_of
+
+
+@pytest.fixture(scope="module")
+def lib():
+    return two_skill_lib()
+
+
+def hold_actions(env):
+    """Actions that command the reference joints: keeps the robot up for a while."""
+    return (env._ref.joint_pos - env.default_q) / env.robot.action_scale
+
+
+def test_episode_length_is_the_sum_of_skill_durations(lib):
+    env = TrackingEnv(lib, tiny_cfg())
+    assert env.max_episode_length == math.ceil(float(lib.lengths.sum()) / 0.02)
+    env.close()
+
+
+def test_transition_rate_matches_p_trans_and_reanchors(lib):
+    cfg = tiny_cfg(p_trans=0.25, p_jump=0.0)
+    cfg = cfg.replace(num_envs=16)
+    env = TrackingEnv(lib, cfg)
+    switches = trials = 0
+    for _ in range(40):
+        near_end = env.ref_time + env.dt > lib.lengths[env.motion_id] + 1e-6
+        _, _, dones, ex = env.step(hold_actions(env))
+        ok = ~near_end & ~dones
+        trials += int(ok.sum())
+        switches += int((ex["switched"] & ok).sum())
+        sw = ex["switched"]
+        if sw.any():
+            # The new reference restarts at frame 0, under the robot's root, with the robot's heading.
+            assert torch.all(env.ref_time[sw] == 0)
+            st = env.robot_state()
+            torch.testing.assert_close(env._ref.root_pos[sw, :2], st.root_pos[sw, :2], atol=1e-4, rtol=0)
+            d = yaw_of(env._ref.root_quat[sw]) - yaw_of(st.root_quat[sw])
+            torch.testing.assert_close(torch.sin(d), torch.zeros_like(d), atol=1e-4, rtol=0)
+    rate = switches / trials
+    assert trials > 200
+    assert abs(rate - 0.25) < 4 * math.sqrt(0.25 * 0.75 / trials), rate
+    env.close()
+
+
+def test_time_jumps_are_within_1_to_K(lib):
+    env = TrackingEnv(lib, tiny_cfg(p_trans=0.0, p_jump=1.0, max_jump=3))
+    seen = set()
+    for _ in range(15):
+        before = env.ref_time.clone()
+        _, _, dones, ex = env.step(hold_actions(env))
+        ok = ~dones & ~ex["switched"]
+        k = torch.round((env.ref_time - before)[ok] / env.dt).long()
+        seen |= set(k.tolist())
+    assert seen == {1, 2, 3}
+    env.close()
+
+
+def test_no_randomization_in_the_baseline(lib):
+    env = TrackingEnv(lib, tiny_cfg(enabled=False, p_trans=1.0, p_jump=1.0))
+    skills = env.skill.clone()
+    assert skills.tolist() == [i % 2 for i in range(8)]
+    timeouts = 0
+    for _ in range(30):
+        before = env.ref_time.clone()
+        _, _, dones, ex = env.step(hold_actions(env))
+        assert not ex["switched"].any()
+        torch.testing.assert_close(env.ref_time[~dones], before[~dones] + env.dt)
+        assert torch.equal(env.skill, skills)  # every world keeps its skill, also after resets
+        timeouts += int(ex["time_outs"].sum())
+        env.ref_time[:] = torch.maximum(env.ref_time, lib.lengths[env.motion_id] - 0.1)  # reach clip ends
+    assert timeouts > 0  # a baseline episode ends with its clip
+    env.close()

@@ -1,0 +1,138 @@
+"""Multi-expert runner: per-expert acting and updates, GAE cuts, checkpoints, seeding, resume, CLI."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+import torch
+from _train_helpers import SAMPLE, tiny_cfg, two_skill_lib
+from tensordict import TensorDict
+
+from rpgkit.train import load_expert, load_experts
+from rpgkit.train.env import TrackingEnv
+from rpgkit.train.runner import MultiExpertRunner, train_experts
+
+
+@pytest.fixture(scope="module")
+def lib():
+    return two_skill_lib()
+
+
+def make_runner(lib, tmp_path, **rpg):
+    cfg = tiny_cfg(**rpg)
+    env = TrackingEnv(lib, cfg)
+    return MultiExpertRunner(env, cfg, tmp_path, log=False)
+
+
+def params(module):
+    return torch.cat([p.detach().flatten().clone() for p in module.parameters()])
+
+
+def test_each_world_is_driven_by_its_skills_expert(lib, tmp_path):
+    r = make_runner(lib, tmp_path)
+    obs = r.env.get_observations()
+    skill = torch.tensor([0, 1, 1, 0, 1, 0, 0, 1])
+    actions, values, *_ = r.act(obs, skill, stochastic=False)
+    for m, alg in enumerate(r.algs):
+        ids = torch.nonzero(skill == m).flatten()
+        torch.testing.assert_close(actions[ids], alg.actor(obs[ids]))
+        torch.testing.assert_close(values[ids], alg.critic(obs[ids]).squeeze(-1))
+    # the two experts are different networks, so the routing matters
+    assert not torch.allclose(r.algs[0].actor(obs), r.algs[1].actor(obs))
+    r.env.close()
+
+
+def test_update_changes_only_the_active_expert(lib, tmp_path):
+    r = make_runner(lib, tmp_path)
+    T, N, J = 4, r.env.num_envs, r.env.num_actions
+    g = torch.Generator().manual_seed(0)
+    obs = TensorDict({k: torch.randn(T, N, d, generator=g) for k, d in r.obs_dims.items()}, batch_size=[T, N])
+    skill = torch.zeros(T, N, dtype=torch.long)  # every transition came from expert 0
+    before = [params(a.actor) + 0 for a in r.algs], [params(a.critic) for a in r.algs]
+    values = torch.randn(T, N, generator=g)
+    losses = r._update(obs, torch.randn(T, N, J, generator=g), values, values + torch.randn(T, N, generator=g),
+                       torch.randn(T, N, generator=g), torch.full((T, N), -20.0), torch.zeros(T, N, J),
+                       torch.ones(T, N, J), skill)
+    assert losses[1] == {} and "surrogate" in losses[0]
+    assert not torch.equal(params(r.algs[0].actor), before[0][0])
+    assert not torch.equal(params(r.algs[0].critic), before[1][0])
+    assert torch.equal(params(r.algs[1].actor), before[0][1])
+    assert torch.equal(params(r.algs[1].critic), before[1][1])
+    r.env.close()
+
+
+def test_gae_stops_at_switches_and_dones(lib, tmp_path):
+    r = make_runner(lib, tmp_path)
+    g, lam = r.cfg.ppo.gamma, r.cfg.ppo.lam
+    rewards = torch.tensor([[1.0], [2.0], [3.0]])
+    values = torch.tensor([[0.5], [0.25], [0.125]])
+    cut = torch.tensor([[1.0], [0.0], [0.0]])  # the expert lost the world after step 0
+    last = torch.tensor([1.0])
+    ret, adv = r._gae(rewards, values, cut, last)
+    assert adv[0, 0].item() == pytest.approx(1.0 - 0.5)  # nothing flows across the cut
+    d2 = 3.0 + g * 1.0 - 0.125
+    d1 = 2.0 + g * 0.125 - 0.25
+    assert adv[2, 0].item() == pytest.approx(d2)
+    assert adv[1, 0].item() == pytest.approx(d1 + g * lam * d2)
+    torch.testing.assert_close(ret, adv + values)
+    r.env.close()
+
+
+def test_checkpoint_round_trip(lib, tmp_path):
+    r = make_runner(lib, tmp_path)
+    r.learn(1)
+    experts = load_experts(tmp_path)
+    assert list(experts) == ["punch", "punch_copy"]
+    e = load_expert(tmp_path / "experts/punch/model_1.pt")
+    obs = r.env.get_observations()
+    torch.testing.assert_close(e(obs["policy"]), r.algs[0].actor(obs))
+    assert e.obs_dim == 715 and e.num_actions == 23 and e.skill == "punch" and e.iteration == 1
+    assert e.obs_layout["policy"][0] == ("joint_pos", 23) and sum(s for _, s in e.obs_layout["critic"]) == 836
+    assert e.joint_names == r.env.robot.joint_names and e.action_scale == 0.25
+    torch.testing.assert_close(e.kp, torch.as_tensor(r.env.robot.kp, dtype=torch.float32))
+    torch.testing.assert_close(e.joint_targets(torch.zeros(1, 23))[0],
+                               torch.as_tensor(r.env.robot.default_joint_pos, dtype=torch.float32))
+    assert e.config["ppo"]["actor_hidden_dims"] == [32, 32] and e.robot == "g1_23dof"
+    assert (tmp_path / "config.yaml").is_file() and (tmp_path / "tb").is_dir()
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert len(rows) == 1 and float(rows[0]["env_steps"]) == 4 * 8
+    r.env.close()
+
+
+def test_same_seed_same_first_iterations(lib, tmp_path):
+    out = []
+    for k in range(2):
+        r = make_runner(lib, tmp_path / f"run{k}")
+        r.learn(2)
+        rows = list(csv.DictReader((tmp_path / f"run{k}" / "metrics.csv").open()))
+        out.append(([(row["mean_reward"], row["mean_tracking"], row["punch/surrogate"]) for row in rows],
+                    params(r.algs[0].actor)))
+        r.env.close()
+    assert out[0][0] == out[1][0]
+    assert torch.equal(out[0][1], out[1][1])
+
+
+def test_resume_continues_the_run(tmp_path):
+    cfg = tiny_cfg()
+    train_experts(SAMPLE, tmp_path, cfg, log=False)
+    r = train_experts(SAMPLE, tmp_path, cfg, resume=True, log=False)
+    assert r.iteration == 2 and (tmp_path / "experts/punch/model_2.pt").is_file()
+    assert len(list(csv.DictReader((tmp_path / "metrics.csv").open()))) == 2
+    from rpgkit.errors import RpgkitError
+
+    with pytest.raises(RpgkitError, match="already holds a run"):
+        train_experts(SAMPLE, tmp_path, cfg, log=False)
+
+
+def test_cli_reports_bad_config_fields(tmp_path):
+    from typer.testing import CliRunner
+
+    from rpgkit.cli import app
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("ppo: {learning_rat: 0.1}\n")
+    res = CliRunner().invoke(app, ["train", "experts", "--motions", str(SAMPLE), "--out", str(tmp_path / "r"),
+                                   "--config", str(bad)])
+    assert res.exit_code == 2
+    assert "unknown field 'learning_rat'" in res.output and "learning_rate" in res.output
