@@ -3,7 +3,7 @@
 At load every motion is converted to the library's G1 variant, its 27 tracked points are computed
 once by our FK (``RobotMotion.with_bodies``) and its velocities once by finite differences; all
 frames of all motions are then packed into one float table on ``device``. A query turns
-``(motion_id, time)`` into a frame pair by arithmetic, gathers both rows with a single index, lerps
+``(motion_id, time)`` into a frame pair by arithmetic, gathers both rows of the pair (``index_select``), lerps
 the vector part and slerps the quaternions (whose angle and sign per frame pair are precomputed), so
 the query path has no Python loop over environments and no FK.
 
@@ -149,7 +149,6 @@ class MotionLib:
         return cls(_collect(source, robot), robot=robot, device=device, dtype=dtype)
 
     def _build_tables(self) -> None:
-        L = self._layout
         rows, starts = [], []
         start = 0
         for m in self.motions:
@@ -157,15 +156,15 @@ class MotionLib:
             start += m.num_frames
             rows.append(self._pack(m))
         table = np.concatenate(rows).astype(np.float64)
-        # One padding row so the (frame, frame + 1) window of the very last frame stays in bounds.
+        # One padding row so the (frame, frame + 1) pair of the very last frame stays in bounds.
         table = np.concatenate([table, table[-1:]])
         self._table = torch.as_tensor(table, dtype=self.dtype, device=self.device).contiguous()
-        self._pairs = self._table.as_strided((table.shape[0] - 1, 2, L.width), (L.width, L.width, 1))
         to = dict(device=self.device)
         self.num_frames = torch.tensor([m.num_frames for m in self.motions], dtype=torch.long, **to)
         self.fps = torch.tensor([m.fps for m in self.motions], dtype=self.dtype, **to)
         self.lengths = torch.tensor([m.duration for m in self.motions], dtype=self.dtype, **to)
         self._start = torch.tensor(starts, dtype=torch.long, **to)
+        self._last_pair = (self.num_frames - 2).clamp(min=0)
         self._skill_index = torch.tensor([self.skill_names.index(s) for s in self.skills], dtype=torch.long, **to)
 
     def _pack(self, m: RobotMotion) -> np.ndarray:
@@ -256,19 +255,20 @@ class MotionLib:
         t = self._wrap_times(ids, times.to(self.dtype), end)
         length = self.lengths[ids]
         frame = t * self.fps[ids]
-        last_pair = (self.num_frames[ids] - 2).clamp(min=0)
-        f0 = torch.minimum(frame.floor().long(), last_pair)
-        alpha = (frame - f0.to(self.dtype)).clamp(0.0, 1.0)
-        pair = self._pairs[self._start[ids] + f0]  # (N, 2, width): one gather for both frames
-        a = alpha[:, None]
-        lin = torch.lerp(pair[:, 0, L.lin], pair[:, 1, L.lin], a)
-        theta = pair[:, 0, L.theta]
-        inv_sin = pair[:, 0, L.inv_sin]
-        w0 = torch.sin((1.0 - a) * theta) * inv_sin
-        w1 = torch.sin(a * theta) * inv_sin * pair[:, 0, L.sign]
+        f0 = torch.minimum(frame.long(), self._last_pair[ids])  # t >= 0, so long() is floor()
+        alpha = (frame - f0.to(self.dtype)).clamp_(0.0, 1.0)[:, None]
+        row = self._start[ids] + f0
+        # index_select on the contiguous table copies whole rows (much faster than fancy indexing).
+        x0 = self._table.index_select(0, row)
+        x1 = self._table.index_select(0, row + 1)
+        lin = torch.lerp(x0[:, L.lin], x1[:, L.lin], alpha)
+        theta = x0[:, L.theta]
+        inv_sin = x0[:, L.inv_sin]
+        w0 = torch.sin((1.0 - alpha) * theta).mul_(inv_sin)
+        w1 = torch.sin(alpha * theta).mul_(inv_sin).mul_(x0[:, L.sign])
         Q = L.num_quats
-        quat = (pair[:, 0, L.quat].reshape(-1, Q, 4) * w0[..., None]
-                + pair[:, 1, L.quat].reshape(-1, Q, 4) * w1[..., None])
+        quat = torch.addcmul(x0[:, L.quat].reshape(-1, Q, 4) * w0[..., None],
+                             x1[:, L.quat].reshape(-1, Q, 4), w1[..., None])
         phase = t / length.clamp(min=1e-9)
         lead = tuple(shape)
         c, P, J = L.cols, L.num_points, L.num_joints

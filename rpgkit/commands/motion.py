@@ -1,0 +1,112 @@
+"""``rpgkit motion info | convert | render``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from rpgkit.commands._common import user_errors
+
+
+def _pick(path: Path, clip: str | None, robot: str | None = None):
+    """The one clip of ``path`` (or the one named/numbered ``clip`` of a multi-clip file)."""
+    from rpgkit.errors import RpgkitError
+    from rpgkit.motionlib import import_motions
+
+    motions = import_motions(path, robot=robot)
+    if clip is None:
+        if len(motions) > 1:
+            keys = [m.meta.get("key", m.skill) for m in motions]
+            raise RpgkitError(f"{path}: holds {len(motions)} clips, pick one with --clip (index or key): {keys}")
+        return motions[0]
+    for i, m in enumerate(motions):
+        if clip in (str(i), m.meta.get("key"), m.meta.get("name"), m.skill):
+            return m
+    raise RpgkitError(f"{path}: no clip {clip!r}; valid: {[m.meta.get('key', m.skill) for m in motions]}")
+
+
+def register(app: typer.Typer) -> None:
+    motion_app = typer.Typer(help="Robot reference motions: inspect, convert, render.", no_args_is_help=True)
+    app.add_typer(motion_app, name="motion")
+
+    @motion_app.command("info")
+    def info(
+        file: Path = typer.Argument(..., help="Motion file: .npz (rpgkit/mjlab), .pkl (ASAP/PBHC/GMR), .csv."),
+        clip: str = typer.Option(None, help="Clip index or key in a multi-clip .pkl."),
+        all_joints: bool = typer.Option(True, "--all-joints/--violations-only", help="List every joint."),
+    ) -> None:
+        """Frame rate, duration, joint ranges vs limits, peak joint speed, foot-contact share."""
+        with user_errors():
+            from rpgkit.motionlib.summary import motion_stats
+
+            s = motion_stats(_pick(file, clip))
+        console = Console(width=max(Console().width, 120))
+        console.print(f"[bold]{file}[/]  skill {s.skill!r}  robot {s.robot}")
+        console.print(f"fps {s.fps:g}  duration {s.duration:.3f} s  frames {s.num_frames}  "
+                      f"root height {s.root_height[0]:.3f}..{s.root_height[1]:.3f} m  travel {s.root_travel:.2f} m")
+        console.print(f"foot contact share: left {s.contact_share[0]:.0%}, right {s.contact_share[1]:.0%} "
+                      f"({s.contact_source}; {s.contact_unknown_frames} frames unknown)")
+        table = Table(title=f"joints ({len(s.joints)}), radians")
+        for col in ("joint", "min", "max", "lower", "upper", "viol. frames", "max excess", "peak speed", "vel limit"):
+            table.add_column(col, justify="left" if col == "joint" else "right")
+        for j in s.joints:
+            if not all_joints and not j.violation_frames:
+                continue
+            bad = "[red]" if j.violation_frames else ""
+            fast = "[red]" if j.peak_speed > j.velocity_limit else ""
+            table.add_row(j.name, f"{j.min:+.3f}", f"{j.max:+.3f}", f"{j.lower:+.3f}", f"{j.upper:+.3f}",
+                          f"{bad}{j.violation_frames}", f"{bad}{j.max_excess:.3f}", f"{fast}{j.peak_speed:.2f}",
+                          f"{j.velocity_limit:.0f}")
+        console.print(table)
+        v = s.violations
+        peak = max(s.joints, key=lambda j: j.peak_speed)
+        console.print(f"joint-limit violations: {len(v)} joints" + (f" ({', '.join(j.name for j in v)})" if v else ""))
+        console.print(f"peak joint speed: {peak.peak_speed:.2f} rad/s ({peak.name})")
+
+    @motion_app.command("convert")
+    def convert(
+        src: Path = typer.Argument(..., help="Input motion (any importer)."),
+        dst: Path = typer.Argument(..., help="Output: .npz rpgkit, .pkl ASAP/PBHC, .csv LAFAN-G1."),
+        fmt: str = typer.Option("auto", "--format", help="auto (by extension), rpgkit, asap, mjlab, lafan_csv, gmr."),
+        robot: str = typer.Option(None, help="Convert to this G1 variant (g1_23dof drops the wrists)."),
+        clip: str = typer.Option(None, help="Clip index or key of a multi-clip .pkl (default: all for .pkl out)."),
+        bodies: bool = typer.Option(True, help="Store our FK body poses in rpgkit .npz output."),
+    ) -> None:
+        """Convert a motion between formats (written atomically)."""
+        with user_errors():
+            from rpgkit.motionlib import export_motion, import_motions
+
+            if clip is None and (fmt == "asap" or (fmt == "auto" and dst.suffix.lower() == ".pkl")):
+                motions = import_motions(src, robot=robot)
+            else:
+                motions = [_pick(src, clip, robot)]
+            if bodies and (fmt == "rpgkit" or (fmt == "auto" and dst.suffix.lower() == ".npz")):
+                motions = [m.with_bodies() for m in motions]
+            out = export_motion(motions if len(motions) > 1 else motions[0], dst, fmt=fmt)
+        m = motions[0]
+        Console().print(f"wrote {out} ({len(motions)} clip{'s' if len(motions) > 1 else ''}, {m.robot}, "
+                        f"{m.num_frames} frames at {m.fps:g} fps)")
+
+    @motion_app.command("render")
+    def render(
+        file: Path = typer.Argument(..., help="Motion file."),
+        out: Path = typer.Option(..., "-o", "--out", help="Output video: .mp4 or .gif."),
+        clip: str = typer.Option(None, help="Clip index or key in a multi-clip .pkl."),
+        width: int = typer.Option(640), height: int = typer.Option(480),
+        fps: float = typer.Option(None, help="Output frame rate (default: the motion's)."),
+        azimuth: float = typer.Option(135.0, help="Camera azimuth [deg]."),
+        distance: float = typer.Option(3.0, help="Camera distance [m]."),
+        shadows: bool = typer.Option(True, help="Shadows and reflections (slow with software GL)."),
+    ) -> None:
+        """Kinematic playback on the G1 model (MuJoCo offscreen; MUJOCO_GL=egl), tracking camera."""
+        with user_errors():
+            from rpgkit.motionlib.render import RenderConfig, render_motion
+
+            m = _pick(file, clip)
+            cfg = RenderConfig(width=width, height=height, fps=fps, azimuth=azimuth, distance=distance,
+                               shadows=shadows)
+            path = render_motion(m, out, cfg)
+        Console().print(f"wrote {path} ({m.duration:.2f} s, {width}x{height})")
