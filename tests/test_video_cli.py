@@ -46,10 +46,11 @@ def test_unknown_backend_lists_the_valid_ones():
 
 
 def test_cli_writes_clip_report_and_preview(taiji, tmp_path):
-    out, rep, prev, lm = (tmp_path / n for n in ("clip.npz", "report.json", "prev.mp4", "lm.npz"))
+    out, rep, prev, lm, png = (tmp_path / n for n in ("clip.npz", "report.json", "prev.mp4", "lm.npz", "p.png"))
     res = runner.invoke(app, ["video", str(taiji), "--end", "30", "-o", str(out), "--report", str(rep),
-                              "--preview", str(prev), "--landmarks", str(lm)])
+                              "--preview", str(prev), "--landmarks", str(lm), "--plot", str(png)])
     assert res.exit_code == 0, res.output
+    assert png.stat().st_size > 20_000
     clip = load_human_clip(out)
     assert clip.num_frames == 30 and clip.poses.shape == (30, 72)
     assert abs(clip.fps - 23.976) < 0.01

@@ -22,10 +22,11 @@ def register(app: typer.Typer) -> None:
         landmarks: Path = typer.Option(None, help="Landmark cache .npz: reused when it matches, else written."),
         height: float = typer.Option(None, help="The person's stature in m (default: the pose model's scale)."),
         focal: float = typer.Option(None, help="Camera focal length in px (default: the image diagonal)."),
-        cutoff: float = typer.Option(6.0, help="Zero-lag low-pass cut-off for body joints, Hz."),
+        cutoff: float = typer.Option(4.0, help="Zero-lag low-pass cut-off for body joints, Hz."),
         no_pin_feet: bool = typer.Option(False, "--no-pin-feet", help="Keep the image's root track as is."),
         report: Path = typer.Option(None, help="Write quality figures (JSON) here."),
         preview: Path = typer.Option(None, help="Write a preview mp4: skeleton over the video + 3D view."),
+        plot: Path = typer.Option(None, help="Write a PNG summary: path, feet and contacts, errors, jitter."),
     ) -> None:
         """Fit an SMPL clip (poses, trans, joints, confidence) to the person in a video, on the CPU."""
         console = Console(stderr=True)
@@ -57,6 +58,11 @@ def register(app: typer.Typer) -> None:
             if report is not None:
                 write_report(rep, report)
                 console.print(f"wrote {report}", highlight=False)
+            if plot is not None:
+                from rpgkit.video.plots import plot_fit
+
+                plot_fit(fit, plot, title=f"{video_path.name}: {rep['frames']} frames")
+                console.print(f"wrote {plot}", highlight=False)
             if preview is not None:
                 with Progress(*cols, console=console, transient=True) as bar:
                     task = bar.add_task("preview", total=fit.clip.num_frames)

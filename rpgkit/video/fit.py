@@ -22,7 +22,15 @@ import numpy as np
 
 from rpgkit.human import HumanClip, smpl
 from rpgkit.video.camera import PinholeCamera, solve_root_translation
-from rpgkit.video.grounding import Contacts, Grounding, estimate_grounding, image_contacts, pin_feet
+from rpgkit.video.grounding import (
+    FEET,
+    Contacts,
+    Grounding,
+    estimate_grounding,
+    image_contacts,
+    pin_feet,
+    planted_foot_targets,
+)
 from rpgkit.video.ik import IKResult, solve_ik
 from rpgkit.video.landmarks import smpl_confidence, smpl_joints_from_landmarks
 from rpgkit.video.pose import LandmarkTrack
@@ -31,6 +39,7 @@ from rpgkit.video.temporal import fill_gaps, lowpass
 
 _J = {n: i for i, n in enumerate(smpl.JOINT_NAMES)}
 GAP_WEIGHT = 0.05  # IK weight of interpolated (never seen) joint targets
+PLANTED_WEIGHT = 4.0  # IK weight of a planted foot (others are at most 1)
 
 
 @dataclass(frozen=True)
@@ -40,13 +49,13 @@ class FitConfig:
     height_m: float | None = None  # stature of the person; None keeps MediaPipe's metric scale
     focal_px: float | None = None  # camera focal length; None: the image diagonal (53 deg diagonal FoV)
     min_visibility: float = 0.5  # landmarks below are treated as missing and filled
-    joint_cutoff_hz: float = 6.0  # zero-lag low-pass of body joints (hip-centred)
+    joint_cutoff_hz: float = 4.0  # zero-lag low-pass of body joints (hip-centred); kicks keep their peak
     hand_cutoff_hz: float = 3.0  # the hand joints (from finger knuckle landmarks, the noisiest)
     root_cutoff_hz: float = 3.0  # zero-lag low-pass of the root track across the image
     depth_cutoff_hz: float = 1.5  # ... and along the camera axis, where the monocular depth is noisy
     ik_iterations: int = 10
     contact_speed: float = 0.3  # m/s: 3D ankle speed under which feet count as still (gravity estimate)
-    stand_speed: float = 0.2  # body heights/s: foot landmarks slower than this in the image stand still
+    stand_speed: float = 0.15  # body heights/s: foot landmarks slower than this in the image stand still
     contact_height: float = 0.08  # m: a still foot is in contact if its sole is this close to the lowest
     pin_feet: bool = True  # keep contacting feet on z = 0 and in place
 
@@ -151,6 +160,13 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     if cfg.pin_feet:
         trans += contacts.shift
         joints += contacts.shift[:, None]
+        # second pass: planted feet stay put, the legs take up the difference
+        planted = planted_foot_targets(targets + contacts.shift[:, None], joints, contacts.contact, offsets, fps)
+        w2 = weights.copy()
+        feet = [j for ids in FEET for j in ids]
+        w2[:, feet] = np.where(contacts.contact.repeat(2, axis=1), PLANTED_WEIGHT, w2[:, feet])
+        ik = solve_ik(planted, w2, offsets, iterations=cfg.ik_iterations)
+        trans, joints = ik.trans.copy(), ik.joints.copy()
     poses = ik.poses.reshape(-1, 72)
     clip = HumanClip(fps=fps, joint_names=smpl.JOINT_NAMES, joints=joints, poses=poses, trans=trans,
                      betas=np.zeros(10), gender="neutral", confidence=np.clip(conf, 0.0, 1.0),

@@ -163,3 +163,25 @@ def pin_feet(joints: np.ndarray, offsets: np.ndarray, fps: float, standing: np.n
     else:
         shift[:, 2] = -float(np.median(soles.min(axis=1)))
     return Contacts(contact, shift, soles)
+
+
+def planted_foot_targets(targets: np.ndarray, joints: np.ndarray, contact: np.ndarray, offsets: np.ndarray,
+                         fps: float, cutoff_hz: float = 6.0) -> np.ndarray:
+    """IK targets ``(T, 24, 3)`` in which each contacting foot stays where it stood, sole on z = 0.
+
+    For every contact of a foot, its ankle and toe-ball targets become their median positions over the
+    contact (from the grounded fit ``joints``), lowered so the median sole height is 0; a second IK pass
+    then bends the leg instead of letting the foot slide. The change is low-passed (zero lag) so feet
+    blend in and out of contact without a jump.
+    """
+    out = np.array(targets, dtype=np.float64, copy=True)
+    soles = sole_heights(joints, offsets)
+    delta = np.zeros_like(out)
+    for foot, ids in enumerate(FEET):
+        for a, b in _runs(contact[:, foot]):
+            anchor = np.median(joints[a:b][:, list(ids)], axis=0)  # (2, 3)
+            anchor[:, 2] -= np.median(soles[a:b, foot])
+            delta[a:b][:, list(ids)] = anchor[None] - out[a:b][:, list(ids)]
+    for ids in FEET:
+        delta[:, list(ids)] = lowpass(delta[:, list(ids)], fps, cutoff_hz)
+    return out + delta

@@ -55,7 +55,7 @@ class WorldView:
         extent = max(2.0, float(np.ptp(joints[..., :2].reshape(-1, 2), axis=0).max()) + 1.0)
         az, el = np.deg2rad(azimuth_deg), np.deg2rad(elevation_deg)
         back = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])  # towards the eye
-        self.eye = centre + back * (1.0 + 1.2 * extent)
+        self.eye = centre + back * (0.6 + 1.0 * extent)
         fwd = -back
         right = np.cross(fwd, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
