@@ -10,6 +10,7 @@ from _train_helpers import tiny_cfg, two_skill_lib
 
 from rpgkit.train.env import TrackingEnv
 from rpgkit.train.rotations import yaw_of
+from rpgkit.train.rpg import align_motion_state
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +45,9 @@ def test_transition_rate_matches_p_trans_and_reanchors(lib):
             # The new reference restarts at frame 0, under the robot's root, with the robot's heading.
             assert torch.all(env.ref_time[sw] == 0)
             st = env.robot_state()
-            torch.testing.assert_close(env._ref.root_pos[sw, :2], st.root_pos[sw, :2], atol=1e-4, rtol=0)
-            d = yaw_of(env._ref.root_quat[sw]) - yaw_of(st.root_quat[sw])
+            first = align_motion_state(lib.query(env.motion_id, torch.zeros(16)), env.ref_yaw, env.ref_shift)
+            torch.testing.assert_close(first.root_pos[sw, :2], st.root_pos[sw, :2], atol=1e-4, rtol=0)
+            d = yaw_of(first.root_quat[sw]) - yaw_of(st.root_quat[sw])
             torch.testing.assert_close(torch.sin(d), torch.zeros_like(d), atol=1e-4, rtol=0)
     rate = switches / trials
     assert trials > 200

@@ -145,7 +145,7 @@ class TrackingEnv(VecEnv):
         else:
             k = torch.ones(self.num_envs, dtype=torch.long, device=dev)
         self.ref_time = self.ref_time + k.float() * self.dt
-        clip_end = self.ref_time > self.lib.lengths[self.motion_id] + 1e-6
+        clip_end = self.ref_time > self.lib.lengths[self.motion_id] - 1e-4  # the clip's last frame was the target
         switched = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
         if self.rpg.enabled:
             drawn, new_skill = schedulers.transition(self.skill, self.num_skills, self.rpg.p_trans, self.gen)
@@ -200,8 +200,11 @@ class TrackingEnv(VecEnv):
         )
 
     def _reference(self):
-        ref = self.lib.query(self.motion_id, self.ref_time)
-        fut = self.lib.query_future(self.motion_id, self.ref_time, steps=(1, 2), dt=self.dt)
+        # The robot is at reference time ``ref_time``; the policy is shown the frame it must reach after
+        # this control step (``ref_time + dt``) and the two after that.
+        target = self.ref_time + self.dt
+        ref = self.lib.query(self.motion_id, target)
+        fut = self.lib.query_future(self.motion_id, target, steps=(1, 2), dt=self.dt)
         return (
             align_motion_state(ref, self.ref_yaw, self.ref_shift),
             align_motion_state(fut, self.ref_yaw, self.ref_shift),
@@ -313,7 +316,7 @@ class TrackingEnv(VecEnv):
         self.skill[ids] = skills
         self.motion_id[ids] = self._pick_motions(skills)
         if random_time:
-            self.ref_time[ids] = self.lib.sample_times(self.motion_id[ids], generator=self.gen)
+            self.ref_time[ids] = self.lib.sample_times(self.motion_id[ids], generator=self.gen, truncate=self.dt)
             self.ref_yaw[ids] = 0.0
             self.ref_shift[ids] = 0.0
         else:
