@@ -144,3 +144,29 @@ def test_critic_privileged_terms_and_noise(robot):
     assert 0.01 < d[:, 23:46].abs().max() <= 1.0 * 0.05 + 1e-6
     assert d[:, 52:].abs().max() == 0
     assert not math.isnan(float(o.sum()))
+
+
+def test_outside_builder_reproduces_the_env_observation():
+    """The evaluator's path (RobotState + reference_frames + ActorObsBuilder) gives the env's 715 values."""
+    import dataclasses
+
+    from _train_helpers import tiny_cfg, two_skill_lib
+
+    from rpgkit.sim import DomainRandConfig
+    from rpgkit.train import ActorObsBuilder, ObsConfig, reference_frames
+    from rpgkit.train.env import TrackingEnv
+
+    lib = two_skill_lib()
+    cfg = tiny_cfg(p_trans=0.0, p_jump=0.0)
+    cfg = dataclasses.replace(cfg, obs=ObsConfig(noise_scale=0.0), domain_rand=DomainRandConfig(enabled=False))
+    env = TrackingEnv(lib, cfg)
+    outside = ActorObsBuilder(env.robot, env.num_envs)
+    ref, fut = reference_frames(lib, env.motion_id, env.ref_time, env.dt)
+    outside.reset(torch.arange(env.num_envs), env.robot_state(), ref.phase)
+    torch.testing.assert_close(outside(env.robot_state(), ref, fut, ref.phase), env.get_observations()["policy"])
+    for _ in range(5):
+        obs, _, dones, _ = env.step((env._ref.joint_pos - env.default_q) / 0.25)
+        assert not dones.any()
+        ref, fut = reference_frames(lib, env.motion_id, env.ref_time, env.dt)
+        torch.testing.assert_close(outside(env.robot_state(), ref, fut, ref.phase), obs["policy"])
+    env.close()

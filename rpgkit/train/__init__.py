@@ -3,7 +3,7 @@ PPO runner and expert checkpoints (``load_expert``)."""
 
 from rpgkit.train.checkpoint import ExpertPolicy, load_expert, load_experts
 from rpgkit.train.config import EnvConfig, PPOConfig, RPGConfig, TrainConfig
-from rpgkit.train.observations import ActorObsBuilder, CriticObsBuilder, ObsConfig, RobotState
+from rpgkit.train.observations import ActorObsBuilder, CriticObsBuilder, ObsConfig, RobotState, reference_frames
 
 __all__ = [
     "ActorObsBuilder",
@@ -17,4 +17,5 @@ __all__ = [
     "TrainConfig",
     "load_expert",
     "load_experts",
+    "reference_frames",
 ]

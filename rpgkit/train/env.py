@@ -32,9 +32,15 @@ from rpgkit.robot import load_robot
 from rpgkit.sim import MujocoCpuSim
 from rpgkit.train import rewards as R
 from rpgkit.train.config import TrainConfig
-from rpgkit.train.observations import ActorObsBuilder, CriticObsBuilder, RobotState, projected_gravity
+from rpgkit.train.observations import (
+    ActorObsBuilder,
+    CriticObsBuilder,
+    RobotState,
+    projected_gravity,
+    reference_frames,
+)
 from rpgkit.train.rotations import quat_rotate_inverse
-from rpgkit.train.rpg import align_motion_state, anchor_offsets, rpg_episode_steps, skill_durations
+from rpgkit.train.rpg import anchor_offsets, rpg_episode_steps, skill_durations
 
 
 class TrackingEnv(VecEnv):
@@ -202,13 +208,7 @@ class TrackingEnv(VecEnv):
     def _reference(self):
         # The robot is at reference time ``ref_time``; the policy is shown the frame it must reach after
         # this control step (``ref_time + dt``) and the two after that.
-        target = self.ref_time + self.dt
-        ref = self.lib.query(self.motion_id, target)
-        fut = self.lib.query_future(self.motion_id, target, steps=(1, 2), dt=self.dt)
-        return (
-            align_motion_state(ref, self.ref_yaw, self.ref_shift),
-            align_motion_state(fut, self.ref_yaw, self.ref_shift),
-        )
+        return reference_frames(self.lib, self.motion_id, self.ref_time, self.dt, self.ref_yaw, self.ref_shift)
 
     def _privileged(self) -> None:
         p = self.sim.params

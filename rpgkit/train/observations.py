@@ -4,10 +4,11 @@ Every term is a small pure function over batched torch tensors. The builders sta
 documented order and keep the 4-step history, so code outside the training env (the sim2sim
 evaluator, deploy) can build the *identical* vector from its own loop:
 
-    from rpgkit.train.observations import ActorObsBuilder, RobotState
-    builder = ActorObsBuilder(robot, num_envs=1)             # noise off unless noise_scale > 0
-    builder.reset(torch.tensor([0]), state, ref, phase)       # fills the history with the first frame
-    obs = builder(state, ref, future, phase)                  # (1, 715); call once per control step
+    from rpgkit.train.observations import ActorObsBuilder, RobotState, reference_frames
+    builder = ActorObsBuilder(robot, num_envs=1)              # noise off unless noise_scale > 0
+    ref, future = reference_frames(lib, motion_ids, t)        # t: (1,) reference time the robot is at
+    builder.reset(torch.tensor([0]), state, ref.phase)        # fills the history with the first frame
+    obs = builder(state, ref, future, ref.phase)              # (1, 715); once per control step
 
 ``state`` is a :class:`RobotState`; ``ref`` is the reference frame the policy must reach at the next
 control step and ``future`` the frames 1 and 2 control steps after it (``MotionState`` of
@@ -62,8 +63,10 @@ class RobotState:
 
     Attributes:
         root_pos (N,3) m, root_quat (N,4) wxyz, root_lin_vel (N,3) world frame m/s, root_ang_vel (N,3)
-        body frame rad/s, joint_pos/joint_vel (N,J) policy order, body_pos (N,27,3), body_quat (N,27,4),
-        body_lin_vel/body_ang_vel (N,27,3) world frame, last_actions (N,J) the policy's previous output.
+        **body** frame rad/s (the pelvis gyro; MuJoCo's free-joint ``qvel[3:6]``), joint_pos/joint_vel
+        (N,J) policy order, last_actions (N,J) the policy's previous output (before scaling).
+        body_pos (N,27,3), body_quat (N,27,4), body_lin_vel/body_ang_vel (N,27,3) of the tracked points:
+        only rewards and the critic read them; the actor observation does not (None is fine there).
     """
 
     root_pos: torch.Tensor
@@ -72,11 +75,46 @@ class RobotState:
     root_ang_vel: torch.Tensor
     joint_pos: torch.Tensor
     joint_vel: torch.Tensor
-    body_pos: torch.Tensor
-    body_quat: torch.Tensor
-    body_lin_vel: torch.Tensor
-    body_ang_vel: torch.Tensor
     last_actions: torch.Tensor
+    body_pos: torch.Tensor | None = None
+    body_quat: torch.Tensor | None = None
+    body_lin_vel: torch.Tensor | None = None
+    body_ang_vel: torch.Tensor | None = None
+
+
+def reference_frames(
+    lib,
+    motion_ids: torch.Tensor,
+    robot_time: torch.Tensor,
+    dt: float = 0.02,
+    yaw: torch.Tensor | None = None,
+    shift_xy: torch.Tensor | None = None,
+):
+    """``(ref, future)`` exactly as the training env feeds them to the observation builders.
+
+    Args:
+        lib: a ``rpgkit.motionlib.MotionLib``.
+        motion_ids: (N,) clip of each env.
+        robot_time: (N,) reference time [s] the robot is at now (0 right after the clip starts).
+        dt: control period [s].
+        yaw, shift_xy: optional per-env re-anchoring of the clip (RPG transitions); None = as recorded.
+
+    Returns:
+        ``ref`` = the frame at ``robot_time + dt`` (the target of this control step) and ``future`` =
+        frames at ``+2 dt`` and ``+3 dt`` (K axis); positions mapped by ``Rz(yaw) p + shift``. The phase
+        to pass to the builder is ``ref.phase``.
+    """
+    from rpgkit.train.rpg import align_motion_state
+
+    target = robot_time + dt
+    ref = lib.query(motion_ids, target)
+    fut = lib.query_future(motion_ids, target, steps=(1, 2), dt=dt)
+    if yaw is None and shift_xy is None:
+        return ref, fut
+    N = motion_ids.shape[0]
+    yaw = yaw if yaw is not None else torch.zeros(N, device=target.device)
+    shift_xy = shift_xy if shift_xy is not None else torch.zeros(N, 2, device=target.device)
+    return align_motion_state(ref, yaw, shift_xy), align_motion_state(fut, yaw, shift_xy)
 
 
 @dataclass(frozen=True)
