@@ -85,8 +85,9 @@ _DEC_LOCO_TERMS = (
 class AsapDecLocoPolicy:
     """ASAP's 29-DOF decoupled locomotion policy driving a 23- or 29-DOF G1 (see module docstring)."""
 
-    def __init__(self, path: str | os.PathLike, robot: Robot | None = None,
-                 config: DecLocoConfig = DecLocoConfig()) -> None:
+    def __init__(
+        self, path: str | os.PathLike, robot: Robot | None = None, config: DecLocoConfig = DecLocoConfig()
+    ) -> None:
         import onnxruntime as ort
 
         self.path = Path(path)
@@ -111,8 +112,11 @@ class AsapDecLocoPolicy:
         g29 = load_robot("g1_29dof", gains="asap", default_pose="asap")
         self._default29 = g29.default_joint_pos.copy()
         self._idx29 = np.array([g29.joint_names.index(n) for n in robot.joint_names])
-        self._upper = (self._default29[UPPER_29].copy() if config.upper_targets is None
-                       else np.asarray(config.upper_targets, dtype=np.float64))
+        self._upper = (
+            self._default29[UPPER_29].copy()
+            if config.upper_targets is None
+            else np.asarray(config.upper_targets, dtype=np.float64)
+        )
         if self._upper.shape != (17,):
             raise RpgkitError(f"DecLocoConfig.upper_targets needs 17 values (waist + arms), got {self._upper.shape}")
         self.reset()
@@ -199,8 +203,14 @@ class OnnxLocomotionPolicy:
         if unknown:
             raise RpgkitError(f"{path}: unsupported observation terms {unknown}; supported: {list(self.TERMS)}")
         self.name = meta.extra.get("name", Path(path).stem)
-        self.control = ControlSpec(meta.joint_names, np.array(meta.kp), np.array(meta.kd),
-                                   np.array(meta.default_joint_pos), meta.action_scale, meta.control_dt)
+        self.control = ControlSpec(
+            meta.joint_names,
+            np.array(meta.kp),
+            np.array(meta.kd),
+            np.array(meta.default_joint_pos),
+            meta.action_scale,
+            meta.control_dt,
+        )
         self._terms = meta.obs_terms
         self.reset()
 
@@ -234,13 +244,16 @@ def load_locomotion(spec: str, robot: Robot | None = None):
     if spec == "stand":
         path = Path(__file__).resolve().parents[2] / "datasets" / "policies" / "stand.onnx"
         if not path.is_file():
-            raise RpgkitError(f"the shipped stand policy {path} is missing; train it with "
-                              "`python benchmarks/train_stand.py` or pass a locomotion .onnx")
+            raise RpgkitError(
+                f"the shipped stand policy {path} is missing; train it with "
+                "`python benchmarks/train_stand.py` or pass a locomotion .onnx"
+            )
         return OnnxLocomotionPolicy(path)
     path = Path(spec)
     if not path.is_file():
-        raise RpgkitError(f"locomotion policy {spec!r}: file not found; expected PATH.onnx or one of "
-                          f"{list(LOCOMOTION_BUILTINS)}")
+        raise RpgkitError(
+            f"locomotion policy {spec!r}: file not found; expected PATH.onnx or one of {list(LOCOMOTION_BUILTINS)}"
+        )
     from rpgkit.deploy.export import read_onnx_metadata
 
     try:

@@ -226,10 +226,20 @@ class ControlPipeline:
         last = self._last_action.get(id(policy))
         if last is None:
             last = np.zeros(len(self.joint_names))
-        return PolicyInput(time=t, skill=skill, joint_pos=meas.joint_pos, joint_vel=meas.joint_vel,
-                           root_pos=meas.root_pos, root_quat=meas.root_quat, root_lin_vel_b=meas.root_lin_vel_b,
-                           root_ang_vel_b=meas.root_ang_vel_b, projected_gravity=meas.projected_gravity,
-                           last_action=last, reference=ref, num_skills=num_skills)
+        return PolicyInput(
+            time=t,
+            skill=skill,
+            joint_pos=meas.joint_pos,
+            joint_vel=meas.joint_vel,
+            root_pos=meas.root_pos,
+            root_quat=meas.root_quat,
+            root_lin_vel_b=meas.root_lin_vel_b,
+            root_ang_vel_b=meas.root_ang_vel_b,
+            projected_gravity=meas.projected_gravity,
+            last_action=last,
+            reference=ref,
+            num_skills=num_skills,
+        )
 
     def _start_blend(self, now: float, duration: float) -> None:
         self._blend_from = self._prev if duration > 0 else None
@@ -244,8 +254,15 @@ class ControlPipeline:
             self._blend_from = None
             return step
         mix = lambda x, y: (1 - a) * x + a * y  # noqa: E731
-        return PipelineStep(step.mode, step.skill, mix(src.joint_target, step.joint_target), mix(src.kp, step.kp),
-                            mix(src.kd, step.kd), step.gate_weights, step.reference_joint_pos)
+        return PipelineStep(
+            step.mode,
+            step.skill,
+            mix(src.joint_target, step.joint_target),
+            mix(src.kp, step.kp),
+            mix(src.kd, step.kd),
+            step.gate_weights,
+            step.reference_joint_pos,
+        )
 
     def _enter_skill(self, name: str, now: float) -> None:
         entry = self.skills.get(name)
@@ -266,8 +283,10 @@ class ControlPipeline:
 
     def _steady(self, meas: RobotMeasurement) -> bool:
         c = self.config
-        return bool(np.linalg.norm(meas.root_ang_vel_b) < c.steady_ang_vel
-                    and np.linalg.norm(meas.projected_gravity[:2]) < c.steady_tilt)
+        return bool(
+            np.linalg.norm(meas.root_ang_vel_b) < c.steady_ang_vel
+            and np.linalg.norm(meas.projected_gravity[:2]) < c.steady_tilt
+        )
 
     # -- the step --------------------------------------------------------------------------------
     def step(self, now: float, cmd: ControlCommand, meas: RobotMeasurement) -> PipelineStep:
@@ -277,8 +296,13 @@ class ControlPipeline:
             self.mode, self.skill = Mode.DAMPING, None
         if self.mode is Mode.DAMPING:
             n = len(self.joint_names)
-            out = PipelineStep(Mode.DAMPING, None, np.asarray(meas.joint_pos, dtype=np.float64).copy(), np.zeros(n),
-                               np.full(n, c.damping_kd))
+            out = PipelineStep(
+                Mode.DAMPING,
+                None,
+                np.asarray(meas.joint_pos, dtype=np.float64).copy(),
+                np.zeros(n),
+                np.full(n, c.damping_kd),
+            )
             self._prev = out
             return out
 
@@ -314,8 +338,15 @@ class ControlPipeline:
             out_p = entry.policy.act(self._inp(entry.policy, meas, t_skill, entry.index, ref, len(self.skills.entries)))
             self._last_action[id(entry.policy)] = np.asarray(out_p.action, dtype=np.float64)
             ctrl: ControlSpec = entry.policy.control
-            out = PipelineStep(Mode.SKILL, self.skill, np.asarray(out_p.joint_target, dtype=np.float64), ctrl.kp,
-                               ctrl.kd, out_p.gate_weights, ref.joint_pos)
+            out = PipelineStep(
+                Mode.SKILL,
+                self.skill,
+                np.asarray(out_p.joint_target, dtype=np.float64),
+                ctrl.kp,
+                ctrl.kd,
+                out_p.gate_weights,
+                ref.joint_pos,
+            )
         else:
             loco = self.locomotion
             if self.mode is Mode.STANCE:
@@ -324,8 +355,9 @@ class ControlPipeline:
                 loco.set_command(cmd.lin_vel, cmd.yaw_rate)
             out_p = loco.act(self._inp(loco, meas, now, 0, None, len(self.skills.entries)))
             self._last_action[id(loco)] = np.asarray(out_p.action, dtype=np.float64)
-            out = PipelineStep(self.mode, None, np.asarray(out_p.joint_target, dtype=np.float64), loco.control.kp,
-                               loco.control.kd)
+            out = PipelineStep(
+                self.mode, None, np.asarray(out_p.joint_target, dtype=np.float64), loco.control.kp, loco.control.kd
+            )
         out = self._blend(now, out)
         self._track_events(now, out, meas)
         self._prev = out
@@ -414,9 +446,15 @@ class MujocoSession:
     def measure(self) -> RobotMeasurement:
         d, idx = self.data, self.idx
         q = d.qpos[3:7].copy()
-        return RobotMeasurement(d.qpos[idx.qpos].copy(), d.qvel[idx.qvel].copy(), d.qpos[:3].copy(), q,
-                                _quat_rotate_inverse(q, d.qvel[:3]), d.qvel[3:6].copy(),
-                                _quat_rotate_inverse(q, np.array([0.0, 0.0, -1.0])))
+        return RobotMeasurement(
+            d.qpos[idx.qpos].copy(),
+            d.qvel[idx.qvel].copy(),
+            d.qpos[:3].copy(),
+            q,
+            _quat_rotate_inverse(q, d.qvel[:3]),
+            d.qvel[3:6].copy(),
+            _quat_rotate_inverse(q, np.array([0.0, 0.0, -1.0])),
+        )
 
     def apply(self, out: PipelineStep, duration: float) -> np.ndarray:
         """Hold ``out``'s PD target for ``duration`` s; returns the mean torque (J,) [N m]."""
@@ -457,8 +495,13 @@ class SessionReport:
             "falls": len(self.falls),
             "fall_times_s": [round(t, 2) for t in self.falls],
             "switches": [
-                {"time_s": round(e.time, 3), "from": e.source, "to": e.target,
-                 "response_ms": ms(e.response_latency), "settle_ms": ms(e.settle_latency)}
+                {
+                    "time_s": round(e.time, 3),
+                    "from": e.source,
+                    "to": e.target,
+                    "response_ms": ms(e.response_latency),
+                    "settle_ms": ms(e.settle_latency),
+                }
                 for e in self.events
             ],
         }
@@ -497,9 +540,16 @@ class _VideoWriter:
             self.tmp.unlink()
 
 
-def run_sim(pipeline: ControlPipeline, source: CommandSource, config: SimConfig = SimConfig(), *,
-            duration: float | None = None, video: str | os.PathLike | None = None, viewer: bool = False,
-            progress=None) -> SessionReport:
+def run_sim(
+    pipeline: ControlPipeline,
+    source: CommandSource,
+    config: SimConfig = SimConfig(),
+    *,
+    duration: float | None = None,
+    video: str | os.PathLike | None = None,
+    viewer: bool = False,
+    progress=None,
+) -> SessionReport:
     """Drive ``pipeline`` in MuJoCo from ``source`` until it says quit (or ``duration`` s).
 
     Records per control step: time, mode, skill, joint targets/positions, root position, torques,
@@ -519,8 +569,20 @@ def run_sim(pipeline: ControlPipeline, source: CommandSource, config: SimConfig 
         import mujoco.viewer
 
         handle = mujoco.viewer.launch_passive(session.model, session.data)
-    rec: dict[str, list] = {k: [] for k in ("time", "mode", "skill", "joint_target", "joint_pos", "root_pos",
-                                            "torque", "gate_weights", "ref_joint_pos")}
+    rec: dict[str, list] = {
+        k: []
+        for k in (
+            "time",
+            "mode",
+            "skill",
+            "joint_target",
+            "joint_pos",
+            "root_pos",
+            "torque",
+            "gate_weights",
+            "ref_joint_pos",
+        )
+    }
     falls: list[float] = []
     step, ok, fallen_now = 0, False, False
     wall0 = _time.perf_counter()

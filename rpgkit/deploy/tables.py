@@ -43,7 +43,9 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def _fmt(v, digits: int = 4) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
-    return f"{v:.1f}" if abs(v) >= 100 else f"{v:.{digits}f}"
+    if abs(v) >= 100:
+        return f"{v:.1f}"
+    return f"{v:.2f}" if abs(v) >= 10 else f"{v:.{digits}f}"
 
 
 def _best(values: dict[str, float | None], higher_is_better: bool) -> set[str]:
@@ -97,9 +99,13 @@ def available_tables(result: dict, names: tuple[str, ...] = TABLE_NAMES) -> list
 def rich_table(result: dict, name: str) -> Table:
     """One of the paper's tables as a :class:`rich.table.Table` (groups separated by lines)."""
     header, rows = _rows(result, name)
-    table = Table(title=_TITLES[name].format(n=result.get("n", "n")), show_lines=False)
+    caption = None
+    if name == "tracking":
+        caption = "units: " + ", ".join(f"{k} {UNITS[k]}" for k in TRACKING_KEYS)
+        header = [h.split(" [")[0] for h in header]
+    table = Table(title=_TITLES[name].format(n=result.get("n", "n")), caption=caption, show_lines=False)
     for i, h in enumerate(header):
-        table.add_column(h, justify="left" if i < 2 else "right")
+        table.add_column(h, justify="left" if i < 2 else "right", no_wrap=True)
     prev = None
     for group, method, cells in rows:
         if prev is not None and group != prev:

@@ -16,9 +16,11 @@ class RolloutVideo:
     top-left corner so the segments of the video can be told apart.
     """
 
-    def __init__(self, path: str | Path, width: int = 640, height: int = 360, fps: int = 50) -> None:
+    def __init__(self, path: str | Path, width: int = 640, height: int = 360, every: int = 2,
+                 control_hz: float = 50.0) -> None:
         self.path = Path(path)
-        self.width, self.height, self.fps = width, height, fps
+        self.width, self.height, self.every = width, height, every
+        self.fps = control_hz / every  # real time: one frame every ``every`` control steps
         self.frames: list[np.ndarray] = []
         self._renderer = None
         self._label = ""
@@ -28,6 +30,8 @@ class RolloutVideo:
         self._label = label
 
         def record(model: mujoco.MjModel, data: mujoco.MjData, step: int) -> None:
+            if step % self.every:
+                return
             if self._renderer is None:
                 self._renderer = mujoco.Renderer(model, self.height, self.width)
                 self._camera = mujoco.MjvCamera()

@@ -1,0 +1,153 @@
+"""Which conventions make ASAP's released experts work in rpgkit's sim2sim, one choice flipped at a time.
+
+For each ASAP expert / clip pair (kick_level1, jump_forward_level1) this runs the expert with the
+HumanoidVerse conventions (the baseline of this script) and with one choice changed: history order,
+term order, phase lead, initial state, sim rate, gains, default pose, and the perturbations
+(observation noise, control delay, low friction). It prints fell / E_mpjpe / E_rootre per variant and
+the ratio of E_mpjpe to the baseline measured in the same run.
+
+It also runs the expert *open loop* on the reference itself (observations built from the clip, the
+robot not simulated) and compares the per-joint offset "PD target - reference" it commands there with
+the closed-loop offset "robot - reference" in the sim: if they agree, the tracking error is the policy's
+own preferred posture on this clip, not an artefact of our robot model or PD loop.
+
+    RPGKIT_DATA=../shared/data .venv/bin/python benchmarks/eval_asap_conventions.py
+writes benchmarks/results/eval_asap_conventions.{json,md}.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.progress import track
+from rich.table import Table
+
+from rpgkit.deploy.asap import AsapObsConventions, AsapTrackingPolicy
+from rpgkit.deploy.metrics import tracking_metrics
+from rpgkit.deploy.policy import ControlSpec, PolicyInput
+from rpgkit.deploy.reference import ReferenceClip, load_reference
+from rpgkit.deploy.sim2sim import Sim2SimConfig, Sim2SimRunner, _quat_rotate_inverse
+from rpgkit.deploy.tables import atomic_write_text
+from rpgkit.robot import load_robot
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("RPGKIT_DATA", REPO.parent / "shared" / "data"))
+PAIRS = {
+    "kick": ("mimic_kick_level1.onnx", "0-motions_raw_tairantestbed_smpl_video_kick_level1_filter_amass.pkl"),
+    "jump_forward": ("mimic_jump_forward_level1.onnx",
+                     "0-motions_raw_tairantestbed_smpl_video_jump_forward_level1_filter_amass.pkl"),
+}
+# name -> (Sim2SimConfig overrides, AsapObsConventions overrides, (gains, default_pose))
+VARIANTS: dict[str, tuple[dict, dict, tuple[str, str]]] = {
+    "humanoidverse (baseline)": ({}, {}, ("asap", "asap")),
+    "history oldest first": ({}, {"history_newest_first": False}, ("asap", "asap")),
+    "config term order": ({}, {"sorted_terms": False}, ("asap", "asap")),
+    "phase without lead": ({}, {"phase_lead_steps": 0}, ("asap", "asap")),
+    "phase lead 2 steps": ({}, {"phase_lead_steps": 2}, ("asap", "asap")),
+    "init default pose": ({"init": "default"}, {}, ("asap", "asap")),
+    "sim dt 5 ms": ({"sim_dt": 0.005}, {}, ("asap", "asap")),
+    "pbhc gains": ({}, {}, ("pbhc", "asap")),
+    "pbhc default pose": ({}, {}, ("asap", "pbhc")),
+    "obs noise x1": ({"obs_noise": 1.0, "seed": 0}, {}, ("asap", "asap")),
+    "control delay 20 ms": ({"control_delay": 0.02}, {}, ("asap", "asap")),
+    "friction 0.4": ({"friction": 0.4}, {}, ("asap", "asap")),
+}
+
+
+def make_policy(onnx: Path, conv: dict, gains: str, pose: str) -> AsapTrackingPolicy:
+    policy = AsapTrackingPolicy(onnx, replace(AsapObsConventions(), **conv))
+    if (gains, pose) != ("asap", "asap"):
+        robot = load_robot("g1_23dof", gains=gains, default_pose=pose)
+        policy.control = ControlSpec.of_robot(robot)
+        policy.obs.default_joint_pos = robot.default_joint_pos
+    return policy
+
+
+def open_loop_offsets(policy: AsapTrackingPolicy, clip: ReferenceClip) -> np.ndarray:
+    """Mean (PD target - reference joint angle) when the policy observes the reference itself."""
+    policy.reset()
+    last = np.zeros(23)
+    diffs = []
+    g = np.array([0.0, 0.0, -1.0])
+    for step in range(int(clip.duration / 0.02) + 1):
+        r = clip.state(step * 0.02)
+        inp = PolicyInput(
+            time=r.time, skill=0, joint_pos=r.joint_pos, joint_vel=r.joint_vel, root_pos=r.root_pos,
+            root_quat=r.root_quat, root_lin_vel_b=_quat_rotate_inverse(r.root_quat, r.root_lin_vel_w),
+            root_ang_vel_b=_quat_rotate_inverse(r.root_quat, r.root_ang_vel_w),
+            projected_gravity=_quat_rotate_inverse(r.root_quat, g), last_action=last, reference=r,
+        )
+        out = policy.act(inp)
+        last = out.action
+        diffs.append(out.joint_target - r.joint_pos)
+    return np.mean(diffs, axis=0)
+
+
+def main() -> int:
+    console = Console(width=130)
+    if not (DATA / "asap/policies").is_dir():
+        console.print(f"ASAP data not found under {DATA} (set RPGKIT_DATA)")
+        return 1
+    results: dict = {}
+    names = load_robot("g1_23dof").joint_names
+    for skill, (onnx, clip_file) in PAIRS.items():
+        clip = ReferenceClip(load_reference(DATA / "asap/g1" / clip_file))
+        results[skill] = {}
+        for variant in track(list(VARIANTS), description=f"{skill}", console=console):
+            cfg_over, conv, (gains, pose) = VARIANTS[variant]
+            runner = Sim2SimRunner([clip], replace(Sim2SimConfig(), **cfg_over))
+            r = runner.run(make_policy(DATA / "asap/policies" / onnx, conv, gains, pose), stop_on_fall=True)
+            m = tracking_metrics(r)
+            results[skill][variant] = {"fell": r.fell, "fall_time": r.fall_time, **m}
+        base = results[skill]["humanoidverse (baseline)"]
+        for v in results[skill].values():
+            v["E_mpjpe_ratio"] = v["E_mpjpe"] / base["E_mpjpe"]
+        # Open loop vs closed loop offsets (baseline conventions).
+        policy = make_policy(DATA / "asap/policies" / onnx, {}, "asap", "asap")
+        ol = open_loop_offsets(policy, clip)
+        r = Sim2SimRunner([clip]).run(policy)
+        cl = (r.joint_pos - r.ref_joint_pos).mean(axis=0)
+        results[skill]["open_vs_closed_loop"] = {
+            "joint_names": list(names), "open_loop_target_minus_ref": ol.round(3).tolist(),
+            "closed_loop_robot_minus_ref": cl.round(3).tolist(),
+            "correlation": float(np.corrcoef(ol, cl)[0, 1]),
+            "closed_loop_offset_explained": float(1 - np.linalg.norm(cl - ol) / np.linalg.norm(cl)),
+        }
+
+    lines = ["# ASAP experts in rpgkit sim2sim: one convention flipped at a time", "",
+             f"sim dt 1 ms unless stated; PD loop in rpgkit; data {DATA}.", ""]
+    for skill, res in results.items():
+        t = Table(title=f"{skill}: ASAP expert on its own clip")
+        for c in ("variant", "fell", "fall at [s]", "E_mpjpe [mrad]", "ratio", "E_rootre [deg]", "E_rootpe [mm]"):
+            t.add_column(c, justify="left" if c == "variant" else "right")
+        lines += [f"## {skill}", "", "| variant | fell | fall at [s] | E_mpjpe [mrad] | ratio to baseline | "
+                  "E_rootre [deg] | E_rootpe [mm] |", "|---|---|---:|---:|---:|---:|---:|"]
+        for variant in VARIANTS:
+            v = res[variant]
+            fall = f"{v['fall_time']:.2f}" if v["fall_time"] is not None else "-"
+            row = [variant, "yes" if v["fell"] else "no", fall, f"{v['E_mpjpe']:.0f}", f"{v['E_mpjpe_ratio']:.2f}",
+                   f"{v['E_rootre']:.1f}", f"{v['E_rootpe']:.0f}"]
+            t.add_row(*row)
+            lines.append("| " + " | ".join(row) + " |")
+        console.print(t)
+        o = res["open_vs_closed_loop"]
+        msg = (f"{skill}: per-joint offset commanded open loop on the reference vs realised closed loop: "
+               f"correlation {o['correlation']:.2f}, share of the closed-loop offset explained "
+               f"{o['closed_loop_offset_explained']:.2f}")
+        console.print(msg)
+        lines += ["", msg, ""]
+    out = REPO / "benchmarks/results"
+    atomic_write_text(out / "eval_asap_conventions.json", json.dumps(results, indent=2) + "\n")
+    atomic_write_text(out / "eval_asap_conventions.md", "\n".join(lines) + "\n")
+    console.print(f"wrote {out / 'eval_asap_conventions.json'} and .md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
