@@ -83,3 +83,16 @@ def test_no_randomization_in_the_baseline(lib):
         env.ref_time[:] = torch.maximum(env.ref_time, lib.lengths[env.motion_id] - 0.1)  # reach clip ends
     assert timeouts > 0  # a baseline episode ends with its clip
     env.close()
+
+
+def test_unknown_reward_weight_is_a_clear_error(lib):
+    import dataclasses
+
+    from rpgkit.errors import RpgkitError
+    from rpgkit.train.rewards import RewardConfig
+
+    cfg = tiny_cfg()
+    w = {**RewardConfig().weights, "task_id": 2.0}
+    cfg = dataclasses.replace(cfg, rewards=dataclasses.replace(cfg.rewards, weights=w))
+    with pytest.raises(RpgkitError, match=r"unknown terms \['task_id'\]; valid terms: .*torque_diff"):
+        TrackingEnv(lib, cfg)

@@ -42,6 +42,22 @@ from rpgkit.train.observations import (
 from rpgkit.train.rotations import quat_rotate_inverse
 from rpgkit.train.rpg import anchor_offsets, rpg_episode_steps, skill_durations
 
+# Every reward term the env computes (the keys ``RewardConfig.weights`` may use).
+REWARD_TERMS = (
+    *R.TRACKING_TERMS,
+    "joint_pos_limits",
+    "joint_vel_limits",
+    "torque_limits",
+    "feet_contact_forces",
+    "feet_air_time",
+    "feet_slip",
+    "torque",
+    "torque_diff",
+    "collision",
+    "termination",
+    "alive",
+)
+
 
 class TrackingEnv(VecEnv):
     """See module docstring. ``motion_lib`` is a ``rpgkit.motionlib.MotionLib`` on ``cfg.device``."""
@@ -114,6 +130,10 @@ class TrackingEnv(VecEnv):
         rc = cfg.rewards
         self.sigma = R.AdaptiveSigma(M, rc.sigma0, rc.sigma_alpha, rc.adaptive_sigma, dev)
         self.reward_terms = [k for k, w in rc.weights.items() if w != 0.0]
+        unknown = sorted(set(rc.weights) - set(REWARD_TERMS))
+        if unknown:
+            raise RpgkitError(f"rewards.weights: unknown terms {unknown}; valid terms: {list(REWARD_TERMS)}")
+        self.last_torque = torch.zeros(N, J, **f32)
         self.episode_sums = {k: torch.zeros(N, **f32) for k in self.reward_terms}
         self._privileged()
         self._reset(torch.arange(N, device=dev))
@@ -260,12 +280,14 @@ class TrackingEnv(VecEnv):
                 "feet_air_time": R.feet_air_time(first_contact, self.air_time, rc.air_time_target),
                 "feet_slip": R.feet_slip(s.body_lin_vel[:, ft], force, rc.slip_force_threshold),
                 "torque": R.torque_l2(tau),
+                "torque_diff": R.torque_l2(tau - self.last_torque),
                 "collision": torch.from_numpy(sim.collision).to(self.device, torch.float32),
                 "alive": torch.ones(self.num_envs, device=self.device),
             }
         )
         self.air_time *= ~contact_filt
         self.last_contact = contact
+        self.last_torque = tau
         total = torch.zeros(self.num_envs, device=self.device)
         for k in self.reward_terms:
             if k == "termination":
@@ -350,6 +372,7 @@ class TrackingEnv(VecEnv):
         self.actions[ids] = 0.0
         self.last_actions[ids] = 0.0
         self.air_time[ids] = 0.0
+        self.last_torque[ids] = 0.0
         self.last_contact[ids] = False
         lo, hi = self.cfg.domain_rand.push_interval_s
         self.next_push[ids] = lo + (hi - lo) * torch.rand(len(ids), generator=self.gen, device=self.device)

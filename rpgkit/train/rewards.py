@@ -73,6 +73,7 @@ class RewardConfig:
             "feet_air_time": 1.0,
             "feet_slip": -3.0,
             "torque": -1e-6,
+            "torque_diff": 0.0,  # gating only (w^g -0.5): ||tau_t - tau_{t-1}||^2
             "collision": -30.0,
             "termination": -300.0,
             "alive": 0.8,
