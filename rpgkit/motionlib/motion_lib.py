@@ -2,9 +2,9 @@
 
 At load every motion is converted to the library's G1 variant, its 27 tracked points are computed
 once by our FK (``RobotMotion.with_bodies``) and its velocities once by finite differences; all
-frames of all motions are then packed into one float table on ``device``. A query turns
-``(motion_id, time)`` into a frame pair by arithmetic, gathers both rows of the pair (``index_select``), lerps
-the vector part and slerps the quaternions (whose angle and sign per frame pair are precomputed), so
+frames of all motions are then packed into two float tables on ``device``. A query turns
+``(motion_id, time)`` into a frame pair by arithmetic, gathers and lerps both rows of the pair in
+one ``embedding_bag`` and slerps the quaternions (angle and tangent per frame pair precomputed), so
 the query path has no Python loop over environments and no FK.
 
 Time convention (ASAP): a motion of ``T`` frames at ``fps`` lasts ``(T - 1) / fps`` s and time ``t``
@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from rpgkit.errors import MotionFormatError, RpgkitError, UnknownNameError
 from rpgkit.motionlib.derive import angular_velocity, foot_contact, linear_velocity
@@ -57,10 +58,14 @@ class MotionState:
 
 
 class _Layout:
-    """Column ranges of the packed per-frame table.
+    """Columns of the two packed per-frame tables.
 
-    ``lin`` columns are linearly interpolated; ``quat`` columns (Q quaternions) are slerped using the
-    per-frame-pair angle ``theta`` and sign ``sign`` stored in the row of the pair's first frame.
+    ``vec`` (F, lin_width): everything that is linearly interpolated. ``rot`` (F, 12 Q): the Q
+    quaternions (root + tracked points) of frame f, the unit quaternion ``q_perp`` orthogonal to
+    each in the plane towards frame f+1, and the angle ``theta`` between the two (repeated for the
+    four components, so every query op runs on contiguous (N, 4Q) blocks instead of slow size-4
+    broadcasts), so that slerp is ``cos(a theta) q + sin(a theta) q_perp`` with no sign test or
+    arccos at query time.
     """
 
     def __init__(self, num_joints: int, num_points: int) -> None:
@@ -72,33 +77,26 @@ class _Layout:
         for name, n in sizes:
             self.cols[name] = slice(c, c + n)
             c += n
-        self.lin = slice(0, c)
-        self.num_quats = 1 + P  # root + tracked points
-        self.quat = slice(c, c + 4 * self.num_quats)
-        c += 4 * self.num_quats
-        self.theta = slice(c, c + self.num_quats)
-        c += self.num_quats
-        self.inv_sin = slice(c, c + self.num_quats)
-        c += self.num_quats
-        self.sign = slice(c, c + self.num_quats)
-        c += self.num_quats
-        self.width = c
+        self.lin_width = c
+        Q = self.num_quats = 1 + P
+        self.quat, self.quat_perp, self.theta = slice(0, 4 * Q), slice(4 * Q, 8 * Q), slice(8 * Q, 12 * Q)
+        self.rot_width = 12 * Q
         self.num_joints, self.num_points = J, P
 
 
-def _pair_slerp_terms(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per frame pair (t, t+1) of (T, Q, 4) unit quats: angle, 1/sin(angle), sign aligning q[t+1] to q[t].
-
-    The last frame has no successor and gets angle 0 (its values are never used).
-    """
-    dot = np.sum(q[:-1] * q[1:], axis=-1)
-    sign = np.where(dot < 0, -1.0, 1.0)
-    theta = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
-    theta = np.concatenate([theta, np.zeros_like(theta[:1])])
-    sign = np.concatenate([sign, np.ones_like(sign[:1])])
-    # For theta -> 0 slerp tends to lerp: sin((1-a)θ)/sin θ -> 1-a. A floor keeps the ratio defined.
-    theta = np.maximum(theta, 1e-6)
-    return theta, 1.0 / np.sin(theta), sign
+def slerp_tangents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each frame pair (t, t+1) of (T, Q, 4) unit quats: the angle theta between q[t] and the
+    sign-aligned q[t+1] (short way round) and the unit quaternion ``q_perp`` orthogonal to q[t] with
+    ``q[t+1] = cos(theta) q[t] + sin(theta) q_perp`` (up to sign). The last frame gets theta 0."""
+    dot = np.sum(q[:-1] * q[1:], axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q[1:], q[1:])
+    dot = np.abs(dot)
+    perp = q1 - dot * q[:-1]
+    norm = np.linalg.norm(perp, axis=-1, keepdims=True)
+    perp = np.where(norm > 1e-12, perp / np.maximum(norm, 1e-12), 0.0)
+    theta = np.arctan2(norm, dot)[..., 0]  # better conditioned than arccos(dot) near 0
+    return (np.concatenate([theta, np.zeros_like(theta[:1])]),
+            np.concatenate([perp, np.zeros_like(perp[:1])]))
 
 
 class MotionLib:
@@ -149,17 +147,20 @@ class MotionLib:
         return cls(_collect(source, robot), robot=robot, device=device, dtype=dtype)
 
     def _build_tables(self) -> None:
-        rows, starts = [], []
+        vecs, rots, starts = [], [], []
         start = 0
         for m in self.motions:
             starts.append(start)
             start += m.num_frames
-            rows.append(self._pack(m))
-        table = np.concatenate(rows).astype(np.float64)
+            vec, rot = self._pack(m)
+            vecs.append(vec)
+            rots.append(rot)
         # One padding row so the (frame, frame + 1) pair of the very last frame stays in bounds.
-        table = np.concatenate([table, table[-1:]])
-        self._table = torch.as_tensor(table, dtype=self.dtype, device=self.device).contiguous()
+        vec, rot = np.concatenate(vecs), np.concatenate(rots)
+        vec, rot = np.concatenate([vec, vec[-1:]]), np.concatenate([rot, rot[-1:]])
         to = dict(device=self.device)
+        self._vec = torch.as_tensor(vec, dtype=self.dtype, **to).contiguous()
+        self._rot = torch.as_tensor(rot, dtype=self.dtype, **to).contiguous()
         self.num_frames = torch.tensor([m.num_frames for m in self.motions], dtype=torch.long, **to)
         self.fps = torch.tensor([m.fps for m in self.motions], dtype=self.dtype, **to)
         self.lengths = torch.tensor([m.duration for m in self.motions], dtype=self.dtype, **to)
@@ -167,7 +168,7 @@ class MotionLib:
         self._last_pair = (self.num_frames - 2).clamp(min=0)
         self._skill_index = torch.tensor([self.skill_names.index(s) for s in self.skills], dtype=torch.long, **to)
 
-    def _pack(self, m: RobotMotion) -> np.ndarray:
+    def _pack(self, m: RobotMotion) -> tuple[np.ndarray, np.ndarray]:
         """One motion's frames as rows of the packed table (velocities derived here)."""
         L = self._layout
         T, P = m.num_frames, L.num_points
@@ -179,23 +180,20 @@ class MotionLib:
             feet = [self.body_names.index(n) for n in g1.FEET_BODY_NAMES]
             contact = foot_contact(m.body_pos_w[:, feet], m.fps)
         quats = np.concatenate([root_quat[:, None], body_quat], axis=1)  # (T, 1+P, 4)
-        theta, inv_sin, sign = _pair_slerp_terms(quats)
-        row = np.empty((T, L.width))
+        theta, perp = slerp_tangents(quats)
+        vec = np.empty((T, L.lin_width))
         c = L.cols
-        row[:, c["root_pos"]] = m.root_pos
-        row[:, c["root_lin_vel"]] = linear_velocity(m.root_pos, m.fps)
-        row[:, c["root_ang_vel"]] = angular_velocity(root_quat, m.fps)
-        row[:, c["joint_pos"]] = m.joint_pos
-        row[:, c["joint_vel"]] = linear_velocity(m.joint_pos, m.fps)
-        row[:, c["body_pos"]] = m.body_pos_w.reshape(T, 3 * P)
-        row[:, c["body_lin_vel"]] = linear_velocity(m.body_pos_w, m.fps).reshape(T, 3 * P)
-        row[:, c["body_ang_vel"]] = angular_velocity(body_quat, m.fps).reshape(T, 3 * P)
-        row[:, c["contact"]] = contact
-        row[:, L.quat] = quats.reshape(T, -1)
-        row[:, L.theta] = theta
-        row[:, L.inv_sin] = inv_sin
-        row[:, L.sign] = sign
-        return row
+        vec[:, c["root_pos"]] = m.root_pos
+        vec[:, c["root_lin_vel"]] = linear_velocity(m.root_pos, m.fps)
+        vec[:, c["root_ang_vel"]] = angular_velocity(root_quat, m.fps)
+        vec[:, c["joint_pos"]] = m.joint_pos
+        vec[:, c["joint_vel"]] = linear_velocity(m.joint_pos, m.fps)
+        vec[:, c["body_pos"]] = m.body_pos_w.reshape(T, 3 * P)
+        vec[:, c["body_lin_vel"]] = linear_velocity(m.body_pos_w, m.fps).reshape(T, 3 * P)
+        vec[:, c["body_ang_vel"]] = angular_velocity(body_quat, m.fps).reshape(T, 3 * P)
+        vec[:, c["contact"]] = contact
+        rot = np.concatenate([quats.reshape(T, -1), perp.reshape(T, -1), np.repeat(theta, 4, axis=1)], axis=1)
+        return vec, rot
 
     # ------------------------------------------------------------------ metadata
     @property
@@ -258,17 +256,15 @@ class MotionLib:
         f0 = torch.minimum(frame.long(), self._last_pair[ids])  # t >= 0, so long() is floor()
         alpha = (frame - f0.to(self.dtype)).clamp_(0.0, 1.0)[:, None]
         row = self._start[ids] + f0
-        # index_select on the contiguous table copies whole rows (much faster than fancy indexing).
-        x0 = self._table.index_select(0, row)
-        x1 = self._table.index_select(0, row + 1)
-        lin = torch.lerp(x0[:, L.lin], x1[:, L.lin], alpha)
-        theta = x0[:, L.theta]
-        inv_sin = x0[:, L.inv_sin]
-        w0 = torch.sin((1.0 - alpha) * theta).mul_(inv_sin)
-        w1 = torch.sin(alpha * theta).mul_(inv_sin).mul_(x0[:, L.sign])
-        Q = L.num_quats
-        quat = torch.addcmul(x0[:, L.quat].reshape(-1, Q, 4) * w0[..., None],
-                             x1[:, L.quat].reshape(-1, Q, 4), w1[..., None])
+        # Vector part: embedding_bag gathers both rows of the pair and sums them with the lerp
+        # weights in one pass (no (N, 2, width) temporary), which is the bulk of the work.
+        rows = torch.stack([row, row + 1], dim=1)
+        lin = F.embedding_bag(rows, self._vec, per_sample_weights=torch.cat([1.0 - alpha, alpha], dim=1),
+                              mode="sum")
+        r = self._rot.index_select(0, row)
+        angle = alpha * r[:, L.theta]
+        quat = torch.addcmul(r[:, L.quat] * torch.cos(angle), r[:, L.quat_perp], torch.sin(angle))
+        quat = quat.view(-1, L.num_quats, 4)
         phase = t / length.clamp(min=1e-9)
         lead = tuple(shape)
         c, P, J = L.cols, L.num_points, L.num_joints
