@@ -36,9 +36,7 @@ def test_standing_batch_matches_single_world_mj_step(hold_robot):
     np.testing.assert_allclose(sim.foot_force[:, :, 2].sum(1), weight, rtol=0.05)
     assert not sim.collision.any()
     # Tracked-point sensors agree with the model's kinematics.
-    np.testing.assert_allclose(
-        sim.body_pos[0, 0], d.site_xpos[hold_robot.mj_indices(m).track_site[0]], atol=1e-9
-    )
+    np.testing.assert_allclose(sim.body_pos[0, 0], d.site_xpos[hold_robot.mj_indices(m).track_site[0]], atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(sim.body_quat, axis=-1), 1.0, atol=1e-9)
 
 
@@ -77,9 +75,7 @@ def test_randomization_writes_per_world_models(hold_robot):
     masses = np.array([m.body_mass[pelvis] for m in sim.models])
     np.testing.assert_allclose(masses, sim.nominal.body_mass[pelvis] * p.mass_scale[:, 0])
     act = sim.layout.actuator[3]
-    np.testing.assert_allclose(
-        [m.actuator_gainprm[act, 0] for m in sim.models], hold_robot.kp[3] * p.kp_scale[:, 3]
-    )
+    np.testing.assert_allclose([m.actuator_gainprm[act, 0] for m in sim.models], hold_robot.kp[3] * p.kp_scale[:, 3])
     foot_geom = sim.layout.foot_geoms[0, 0]
     np.testing.assert_allclose([m.geom_friction[foot_geom, 0] for m in sim.models], p.friction)
     assert sim.nominal.body_mass[pelvis] == hold_robot.mj_model.body_mass[pelvis]  # nominal untouched
@@ -110,3 +106,18 @@ def test_bad_inputs_raise_clear_errors(hold_robot):
         sim.step(np.zeros((3, 23)))
     with pytest.raises(RpgkitError, match="actuator='position'"):
         MujocoCpuSim(load_robot("g1_23dof", actuator="motor"), 2)
+
+
+def test_get_state_round_trip_and_reset(hold_robot):
+    sim = MujocoCpuSim(hold_robot, 3, num_threads=1)
+    targets = np.tile(hold_robot.default_joint_pos, (3, 1))
+    targets[:, 15] += 0.3
+    for _ in range(5):
+        sim.step(targets)
+    saved = sim.get_state([0, 2])
+    after = sim.state[[0, 2]].copy()
+    sim.reset([0, 2])
+    np.testing.assert_allclose(sim.joint_pos[[0, 2]], np.tile(hold_robot.default_joint_pos, (2, 1)))
+    assert np.abs(sim.joint_vel[[0, 2]]).max() == 0
+    sim.set_state([0, 2], **saved)
+    np.testing.assert_allclose(sim.state[[0, 2], 1:60], after[:, 1:60], atol=1e-12)

@@ -33,6 +33,7 @@ class BatchSim(ABC):
     Shapes: N worlds, J joints (policy order), B = 27 tracked points. Units: m, rad, s, N, N m.
     """
 
+    robot: Robot
     num_worlds: int
     num_joints: int
     sim_dt: float  # physics step [s]
@@ -68,6 +69,30 @@ class BatchSim(ABC):
     @abstractmethod
     def push(self, ids: np.ndarray, lin_vel: np.ndarray) -> None:
         """Add ``lin_vel`` (n, 3) [m/s] to the root velocity of worlds ``ids``."""
+
+    def get_state(self, ids: np.ndarray) -> dict[str, np.ndarray]:
+        """Copies of the state of worlds ``ids``: the keyword arguments of :meth:`set_state`."""
+        ids = np.asarray(ids, dtype=int)
+        return {
+            k: np.array(getattr(self, k)[ids])
+            for k in ("root_pos", "root_quat", "root_lin_vel", "root_ang_vel", "joint_pos", "joint_vel")
+        }
+
+    def reset(self, ids: np.ndarray, root_height: float | None = None) -> None:
+        """Put worlds ``ids`` back into the robot's default standing pose at rest."""
+        ids = np.asarray(ids, dtype=int)
+        n = len(ids)
+        robot = self.robot
+        pos = np.tile([0.0, 0.0, robot.default_root_height if root_height is None else root_height], (n, 1))
+        self.set_state(
+            ids,
+            pos,
+            np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+            np.zeros((n, 3)),
+            np.zeros((n, 3)),
+            np.tile(robot.default_joint_pos, (n, 1)),
+            np.zeros((n, self.num_joints)),
+        )
 
     # --- state (views valid until the next step/set_state) ---
     root_pos: np.ndarray  # (N, 3)
@@ -109,9 +134,7 @@ class MujocoCpuSim(BatchSim):
         seed: int = 0,
     ) -> None:
         if robot.config.actuator != "position":
-            raise RpgkitError(
-                f"MujocoCpuSim needs actuator='position' (PD in mj_step), got {robot.config.actuator!r}"
-            )
+            raise RpgkitError(f"MujocoCpuSim needs actuator='position' (PD in mj_step), got {robot.config.actuator!r}")
         if num_worlds < 1 or decimation < 1:
             raise RpgkitError(f"num_worlds and decimation must be >= 1, got {num_worlds}, {decimation}")
         self.robot = robot
@@ -173,9 +196,7 @@ class MujocoCpuSim(BatchSim):
             late[..., None], self._last_targets[:, None], targets[:, None]
         )
         self._last_targets = targets.copy()
-        kwargs = dict(
-            nstep=self.decimation, state=self._state_out, sensordata=self._sens_out, skip_checks=True
-        )
+        kwargs = dict(nstep=self.decimation, state=self._state_out, sensordata=self._sens_out, skip_checks=True)
         if self._pool is not None:
             self._pool.rollout(self.models, self._datas, self.state, self._ctrl, **kwargs)
         else:

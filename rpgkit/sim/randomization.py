@@ -79,9 +79,7 @@ class DomainRandConfig:
         ):
             lo, hi = getattr(self, name)
             if lo > hi or lo < 0:
-                raise RpgkitError(
-                    f"domain randomization: field {name!r} must be a range 0 <= lo <= hi, got {(lo, hi)}"
-                )
+                raise RpgkitError(f"domain randomization: field {name!r} must be a range 0 <= lo <= hi, got {(lo, hi)}")
 
 
 @dataclass
