@@ -164,6 +164,15 @@ def test_mjlab_isaaclab_joint_order(hooks, tmp_path):
         read_mjlab_npz(tmp_path / "isaac.npz", joint_order="urdf")
 
 
+def test_holosoma_qpos_npz(hooks, tmp_path):
+    qpos = np.concatenate([hooks.root_pos, hooks.root_quat, hooks.joint_pos], axis=1)  # 23-DOF: 7 + 23
+    np.savez(tmp_path / "q.npz", qpos=qpos, fps=np.array(30))
+    assert detect_format(tmp_path / "q.npz") == "mjlab"
+    m = import_motion(tmp_path / "q.npz")
+    assert m.robot == "g1_23dof" and np.array_equal(m.joint_pos, hooks.joint_pos)
+    assert np.array_equal(m.root_quat, hooks.root_quat)
+
+
 def test_lafan_csv_29_to_23(hooks, tmp_path):
     m = replace(import_motion(export_motion(hooks, tmp_path / "a.npz", fmt="mjlab")), skill="x")
     q = m.joint_pos.copy()

@@ -8,7 +8,7 @@ name       what                                                         read    
 =========  ===========================================================  ======  ======
 rpgkit     rpgkit ``.npz`` schema (:mod:`rpgkit.motionlib.schema`)      yes     yes
 asap       ASAP/PBHC HumanoidVerse joblib ``.pkl`` (root_rot xyzw)      yes     yes
-mjlab      mjlab/BeyondMimic ``.npz`` (joint_pos, body_pos_w, ...)      yes     yes
+mjlab      mjlab/BeyondMimic/holosoma ``.npz`` (joint_pos, body_pos_w)  yes     yes
 lafan_csv  Unitree LAFAN1-retargeting ``.csv`` (36 columns, 30 Hz)      yes     yes
 gmr        GMR ``.pkl`` (fps, root_pos, root_rot xyzw, dof_pos)         yes     yes
 =========  ===========================================================  ======  ======
@@ -44,7 +44,7 @@ def detect_format(path: str | os.PathLike) -> str:
             raise MotionFormatError(path, None, f"not a readable .npz file ({exc.__class__.__name__})") from None
         if "root_quat" in keys or "schema_version" in keys:
             return "rpgkit"
-        if "body_pos_w" in keys or "joint_pos" in keys:
+        if "body_pos_w" in keys or "joint_pos" in keys or "qpos" in keys:
             return "mjlab"
         raise MotionFormatError(path, None, f"unrecognised .npz motion (keys {sorted(keys)}); expected the rpgkit "
                                 "schema (root_quat, joint_pos, ...) or mjlab (joint_pos, body_pos_w, ...)")

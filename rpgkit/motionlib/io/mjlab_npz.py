@@ -5,6 +5,8 @@ Keys: ``fps`` (scalar or (1,)), ``joint_pos (T,J)`` [rad], ``joint_vel (T,J)``, 
 root). mjlab writes MuJoCo order: the 29 joints of the G1 URDF and its 30 bodies (pelvis + the child
 link of every joint). BeyondMimic (Isaac Lab) writes joints breadth-first (``joint_order="isaaclab"``).
 Optional ``joint_names``/``body_names`` arrays, when present, take precedence over any order.
+The holosoma retargeter's variant, ``qpos (T, 7+J)`` = MuJoCo free-joint qpos (xyz, quat **wxyz**)
+followed by the joints, with ``fps``, is read too.
 """
 
 from __future__ import annotations
@@ -73,6 +75,8 @@ def read_mjlab_npz(path: str | os.PathLike, joint_order: str = "mujoco") -> Robo
         body_names = _names(z, "body_names")
     if "fps" not in data:
         raise MotionFormatError(path, "fps", f"required field missing (has {sorted(data)})")
+    if "joint_pos" not in data and "qpos" in data:
+        return _read_qpos(path, data, joint_names)
     q = field_array(data, "joint_pos", path, ndim=2)
     bpos = field_array(data, "body_pos_w", path, ndim=3, last=None)
     bquat = field_array(data, "body_quat_w", path, ndim=3)
@@ -99,6 +103,18 @@ def read_mjlab_npz(path: str | os.PathLike, joint_order: str = "mujoco") -> Robo
         joint_pos=reorder_joints(q, joint_names, g1.joint_names(variant), path),
         root_pos=bpos[:, root], root_quat=bquat[:, root], skill=skill_from_name(path.stem), source=str(path),
         meta={"name": path.stem, "file_body_names": body_names, "file_body_pos_w": bpos, "file_body_quat_w": bquat},
+    )
+    return motion.validate(path)
+
+
+def _read_qpos(path: Path, data: dict, joint_names: tuple[str, ...] | None) -> RobotMotion:
+    qpos = field_array(data, "qpos", path, ndim=2)
+    variant = variant_of_width(qpos.shape[1] - 7, path, "qpos")
+    names = joint_names or g1.joint_names(variant)
+    motion = RobotMotion(
+        fps=float(np.asarray(data["fps"]).reshape(-1)[0]), robot=variant, joint_names=g1.joint_names(variant),
+        joint_pos=reorder_joints(qpos[:, 7:], names, g1.joint_names(variant), path), root_pos=qpos[:, :3],
+        root_quat=qpos[:, 3:7], skill=skill_from_name(path.stem), source=str(path), meta={"name": path.stem},
     )
     return motion.validate(path)
 
