@@ -400,7 +400,7 @@ class SimConfig:
         fall_height: a fall is the pelvis below this [m] ...
         fall_tilt: ... or the horizontal projected gravity above this (0.8 ~ 53 deg).
         reset_on_fall: put the robot back on its feet after a fall (counted) and go on.
-        video_fps: frames per second of the offscreen video (the control rate 50 must be a multiple).
+        video_fps: frames per second of the offscreen video (rounded to a divisor of the control rate).
         width, height: video size [px].
         realtime: pace the loop to wall-clock time (viewer mode).
     """
