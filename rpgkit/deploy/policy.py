@@ -10,8 +10,9 @@ action scale in a :class:`ControlSpec`, read from its checkpoint or ONNX metadat
 
 - ``asap:PATH`` or an ``.onnx`` without rpgkit metadata: an ASAP/HumanoidVerse tracking expert
   (380-value actor observation, :mod:`rpgkit.deploy.asap`);
-- an ``.onnx`` with rpgkit metadata, or a ``.pt`` rpgkit checkpoint: the rpgkit expert / gating policy
-  (:mod:`rpgkit.train` builds its observation);
+- a ``.pt`` rpgkit expert checkpoint or expert folder: :class:`~rpgkit.deploy.rpgkit_policy.RpgkitExpertPolicy`
+  (the 715-value observation built by :mod:`rpgkit.train`'s own builder);
+- an ``.onnx`` with rpgkit metadata: the rpgkit ONNX loader of :mod:`rpgkit.train`, when it exists;
 - ``zero``: action 0, i.e. hold the default pose with the training gains (falls without balance);
 - ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance).
 """
@@ -71,12 +72,15 @@ class PolicyInput:
         root_pos: (3,) pelvis position in the world [m] (privileged in the real world).
         root_quat: (4,) pelvis orientation, wxyz.
         root_lin_vel_b: (3,) pelvis linear velocity in the pelvis frame [m/s].
+        root_lin_vel_w: (3,) the same in the world frame [m/s].
         root_ang_vel_b: (3,) pelvis angular velocity in the pelvis frame (gyro) [rad/s].
         projected_gravity: (3,) unit gravity direction in the pelvis frame.
         last_action: (J,) the raw action this policy returned last step (zeros after a reset).
         reference: the commanded skill's reference at ``time`` (None for reference-free policies).
         num_skills: how many skills the evaluation knows.
         segment: index of the schedule segment (increments at every switch, also a -> a).
+        motion: the commanded skill's reference motion (``RobotMotion``) for policies that query
+            their own future frames; None for reference-free policies.
     """
 
     time: float
@@ -92,6 +96,8 @@ class PolicyInput:
     reference: ReferenceState | None = None
     num_skills: int = 1
     segment: int = 0
+    root_lin_vel_w: np.ndarray | None = None
+    motion: object | None = None
 
 
 @dataclass(frozen=True)
@@ -214,6 +220,8 @@ def load_policy(spec: str, robot: Robot | None = None) -> Policy:
         return ReferenceHoldPolicy(robot)
     force_asap = spec.startswith("asap:")
     path = Path(spec.removeprefix("asap:"))
+    if path.is_dir() and (path / "latest.pt").is_file() and not force_asap:
+        return _load_rpgkit_checkpoint(path)
     if not path.is_file():
         raise RpgkitError(
             f"policy {spec!r}: file {path} not found; expected asap:PATH, PATH.onnx, PATH.pt or one of "
@@ -235,16 +243,10 @@ def load_policy(spec: str, robot: Robot | None = None) -> Policy:
 
 def _load_rpgkit_checkpoint(path: Path) -> Policy:
     try:
-        from rpgkit.train import load_policy_for_eval  # provided by rpgkit.train when it lands
-    except ImportError:
-        try:
-            from rpgkit.train import load_expert
-        except ImportError:
-            raise RpgkitError(
-                f"{path}: rpgkit checkpoints need rpgkit.train.load_expert, which this installation lacks"
-            ) from None
-        return load_expert(path)
-    return load_policy_for_eval(path)
+        from rpgkit.deploy.rpgkit_policy import RpgkitExpertPolicy
+    except ImportError as exc:
+        raise RpgkitError(f"{path}: rpgkit checkpoints need rpgkit.train ({exc})") from None
+    return RpgkitExpertPolicy(path)
 
 
 def _load_rpgkit_onnx(path: Path, meta: dict[str, str]) -> Policy:

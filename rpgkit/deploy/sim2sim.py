@@ -188,8 +188,9 @@ class Sim2SimRunner:
                 meas[k] = meas[k] + self._rng.uniform(-1, 1, meas[k].shape) * half * self.config.obs_noise
         return PolicyInput(
             time=t_skill, skill=skill, root_pos=d.qpos[:3].copy(), root_quat=quat,
-            root_lin_vel_b=_quat_rotate_inverse(quat, d.qvel[:3]), last_action=last_action,
-            reference=clip.state(t_skill), num_skills=len(self.clips), segment=segment, **meas,
+            root_lin_vel_b=_quat_rotate_inverse(quat, d.qvel[:3]), root_lin_vel_w=d.qvel[:3].copy(),
+            last_action=last_action, reference=clip.state(t_skill), num_skills=len(self.clips), segment=segment,
+            motion=clip.motion, **meas,
         )
 
     def _fallen(self) -> bool:

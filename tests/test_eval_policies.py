@@ -1,0 +1,89 @@
+"""rpgkit expert checkpoints behind the evaluator's policy interface, and gate weights -> plot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from test_eval_sim2sim import jump_clip, standing_clip
+
+from rpgkit.deploy.evaluate import Evaluation, write_plots
+from rpgkit.deploy.policy import ControlSpec, PolicyOutput, ZeroActionPolicy, load_policy
+from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.robot import load_robot
+
+
+def _write_checkpoint(path, gains="pbhc", pose="pbhc"):
+    """A real rpgkit expert checkpoint (rsl-rl MLP actor) whose output layer is zero: action = 0."""
+    from rpgkit.train import TrainConfig
+    from rpgkit.train.checkpoint import build_actor
+    from rpgkit.train.observations import actor_layout
+
+    robot = load_robot("g1_23dof", gains=gains, default_pose=pose)
+    layout = actor_layout(robot.num_joints)
+    dim = sum(s for _, s in layout)
+    actor, _ = build_actor(dim, robot.num_joints, (32, 16), "elu", 1.0, True)
+    sd = actor.state_dict()
+    last = [k for k in sd if k.endswith("weight") and sd[k].shape[0] == robot.num_joints][-1]
+    sd[last].zero_()
+    sd[last.replace("weight", "bias")].zero_()
+    torch.save({
+        "actor_state_dict": sd, "obs_layout": {"policy": layout}, "joint_names": list(robot.joint_names),
+        "skill": "stand", "kp": robot.kp.tolist(), "kd": robot.kd.tolist(), "action_scale": 0.25,
+        "default_joint_pos": robot.default_joint_pos.tolist(), "robot": "g1_23dof", "gains": gains,
+        "config": TrainConfig().to_dict(), "iteration": 7, "actor_hidden_dims": [32, 16], "activation": "elu",
+    }, path)
+    return robot
+
+
+def test_rpgkit_checkpoint_runs_with_its_own_gains_and_pose(tmp_path):
+    robot = _write_checkpoint(tmp_path / "latest.pt")
+    for spec in (str(tmp_path / "latest.pt"), str(tmp_path)):
+        policy = load_policy(spec)
+        assert policy.name == "stand@7"
+        np.testing.assert_allclose(policy.control.kp, robot.kp)
+        np.testing.assert_allclose(policy.control.default_joint_pos, robot.default_joint_pos)  # PBHC arms bent
+        assert policy.control.control_dt == pytest.approx(0.02)
+    clips = [standing_clip(0.6)]
+    runner = Sim2SimRunner(clips, Sim2SimConfig(sim_dt=0.002))
+    r = runner.run(policy, stop_on_fall=False)
+    assert np.all(r.action == 0.0)
+    # Same physics as a zero-action policy with the checkpoint's (PBHC) gains and pose.
+    zero = ZeroActionPolicy(robot)
+    r0 = runner.run(zero, stop_on_fall=False)
+    np.testing.assert_allclose(r.joint_pos, r0.joint_pos, atol=1e-5)  # float32 checkpoint gains
+    np.testing.assert_allclose(r.joint_target[0], robot.default_joint_pos, atol=1e-6)
+
+
+class _FakeGate:
+    """Blends nothing, but reports gate weights like a gating bundle: upper/lower one-hot on the skill."""
+
+    def __init__(self, n_skills: int) -> None:
+        self.name = "gate"
+        self.control = ControlSpec.of_robot(load_robot("g1_23dof", gains="hold"))
+        self.n = n_skills
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, inp) -> PolicyOutput:
+        w = np.zeros(2 * self.n)
+        w[inp.skill] = 0.8
+        w[(inp.skill + 1) % self.n] = 0.2
+        w[self.n + inp.skill] = 1.0
+        c = self.control
+        action = (inp.reference.joint_pos - c.default_joint_pos) / c.action_scale
+        return PolicyOutput(action, c.joint_target(action), gate_weights=w)
+
+
+def test_gate_weights_are_recorded_and_plotted(tmp_path):
+    clips = [standing_clip(1.0), jump_clip()]
+    r = Sim2SimRunner(clips).run(_FakeGate(2), Schedule((0, 1), (0.5,)), stop_on_fall=False)
+    w = r.arrays["gate_weights"]
+    assert w.shape == (r.num_steps, 4)
+    assert w[0, 0] == 0.8 and w[-1, 1] == 0.8 and w[-1, 3] == 1.0
+    ev = Evaluation(["stand", "jump"], Sim2SimConfig(), 1, 0, {}, {}, {}, {},
+                    {("gate", "transition", "stand", "jump", 0): r})
+    paths = write_plots(ev, tmp_path)
+    assert [p.name for p in paths] == ["gating_gate_stand_to_jump.png"]
+    assert paths[0].stat().st_size > 10_000
