@@ -96,7 +96,11 @@ def test_render_gif(tmp_path):
     assert frames.shape[0] == 3 and frames.shape[1:3] == (72, 96)
     assert frames.std() > 5  # not a blank image: robot and floor are drawn
     r = runner.invoke(app, ["motion", "render", str(tmp_path / "m.npz"), "-o", str(tmp_path / "m.avi")])
-    assert r.exit_code == 2 and "valid: ['.mp4', '.gif']" in _text(r)
+    assert r.exit_code == 2 and "valid: ['.mp4', '.gif', '.png']" in _text(r)
+    r = runner.invoke(app, ["motion", "render", str(tmp_path / "m.npz"), "-o", str(tmp_path / "sheet.png"),
+                            "--width", "64", "--height", "48", "--no-shadows"])
+    assert r.exit_code == 0, r.output
+    assert iio.imread(tmp_path / "sheet.png").shape == (2 * 48, 4 * 64, 3)  # 8 tiles, 4 per row
 
 
 @pytest.mark.slow

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import typer
@@ -9,6 +10,10 @@ from rich.console import Console
 from rich.table import Table
 
 from rpgkit.commands._common import user_errors
+
+# MuJoCo picks its GL backend when first imported: make headless rendering work without setup.
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def _pick(path: Path, clip: str | None, robot: str | None = None):
@@ -93,7 +98,7 @@ def register(app: typer.Typer) -> None:
     @motion_app.command("render")
     def render(
         file: Path = typer.Argument(..., help="Motion file."),
-        out: Path = typer.Option(..., "-o", "--out", help="Output video: .mp4 or .gif."),
+        out: Path = typer.Option(..., "-o", "--out", help="Output: .mp4 or .gif video, or .png contact sheet."),
         clip: str = typer.Option(None, help="Clip index or key in a multi-clip .pkl."),
         width: int = typer.Option(640), height: int = typer.Option(480),
         fps: float = typer.Option(None, help="Output frame rate (default: the motion's)."),
@@ -101,11 +106,15 @@ def register(app: typer.Typer) -> None:
         distance: float = typer.Option(3.0, help="Camera distance [m]."),
         shadows: bool = typer.Option(True, help="Shadows and reflections (slow with software GL)."),
     ) -> None:
-        """Kinematic playback on the G1 model (MuJoCo offscreen; MUJOCO_GL=egl), tracking camera."""
+        """Kinematic playback on the G1 model (MuJoCo offscreen; MUJOCO_GL=egl), tracking camera.
+
+        A .png output is a contact sheet of 8 evenly spaced frames."""
         with user_errors():
             from rpgkit.motionlib.render import RenderConfig, render_motion
 
             m = _pick(file, clip)
+            if out.suffix.lower() == ".png" and (width, height) == (640, 480):
+                width, height = 320, 240  # default tile size of a sheet
             cfg = RenderConfig(width=width, height=height, fps=fps, azimuth=azimuth, distance=distance,
                                shadows=shadows)
             path = render_motion(m, out, cfg)

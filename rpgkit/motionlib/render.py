@@ -17,6 +17,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
+SHEET_SUFFIXES = (".png",)
 
 
 @dataclass(frozen=True)
@@ -99,8 +100,10 @@ def render_motion(motion: RobotMotion, path: str | os.PathLike, config: RenderCo
 
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix in SHEET_SUFFIXES:
+        return render_sheet(motion, path, config=config)
     if suffix not in VIDEO_SUFFIXES:
-        raise RpgkitError(f"{path}: cannot render to {suffix!r}; valid: {list(VIDEO_SUFFIXES)}")
+        raise RpgkitError(f"{path}: cannot render to {suffix!r}; valid: {list(VIDEO_SUFFIXES + SHEET_SUFFIXES)}")
     fps = float(config.fps or motion.fps)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{suffix}")
@@ -132,3 +135,37 @@ def save_stills(motion: RobotMotion, out_dir: str | os.PathLike, times: list[flo
         imageio.imwrite(p, image)
         paths.append(p)
     return paths
+
+
+def render_sheet(motion: RobotMotion, path: str | os.PathLike, num: int = 8, cols: int = 4,
+                 config: RenderConfig = RenderConfig(width=320, height=240)) -> Path:
+    """One PNG with ``num`` evenly spaced frames of the clip in a grid, each stamped with its time."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    idx = np.linspace(0, motion.num_frames - 1, num).round().astype(int)
+    tiles = []
+    for i, image in zip(idx, iter_frames(motion, config, frames=idx), strict=True):
+        tiles.append(_stamp(image, f"t={i / motion.fps:.2f}s"))
+    rows = -(-num // cols)
+    blank = np.zeros_like(tiles[0])
+    tiles += [blank] * (rows * cols - num)
+    sheet = np.concatenate([np.concatenate(tiles[r * cols:(r + 1) * cols], axis=1) for r in range(rows)], axis=0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        imageio.imwrite(tmp, sheet, format="png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _stamp(image: np.ndarray, text: str) -> np.ndarray:
+    try:
+        import cv2
+    except ImportError:  # the label is a convenience
+        return image
+    image = np.ascontiguousarray(image)
+    cv2.putText(image, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
+    return image
