@@ -19,6 +19,7 @@ class RetargetConfig:
             ground level [m] (human scale) ...
         contact_speed: ... and its horizontal speed is below this [m/s].
         contact_min_frames: contact/flight runs shorter than this are merged into their neighbours.
+        contact_ramp_frames: the sole-flat task fades in/out over this many frames of a contact run.
         w_pos: weight of keypoint position tasks, by keypoint group (see ``correspondence``).
         w_stance: weight that pins a stance foot (ankle xy, sole height, toe yaw).
         w_pelvis_rot / w_torso_rot: orientation task weights (pelvis, torso frames from the human).
@@ -37,6 +38,7 @@ class RetargetConfig:
     contact_height: float = 0.05
     contact_speed: float = 0.45
     contact_min_frames: int = 3
+    contact_ramp_frames: int = 3
     w_pelvis: float = 20.0
     w_legs: float = 10.0
     w_feet: float = 30.0

@@ -149,20 +149,22 @@ class G1FrameIK:
 
         Args:
             targets: (K, 3) keypoint positions [m]. pelvis_rot/torso_rot: (3, 3) target frames.
-            stance: (2,) bool, left/right foot in contact (pinned, flat).
+            stance: (2,) left/right contact weight in [0, 1]: > 0 pins the foot (ankle, toe) with the stance
+                weight; the sole-flat task is scaled by it, so a landing foot flattens over a few frames.
             q_prev: previous frame's joint angles (J,) for the speed limit, or None (first frame).
             dt: frame period [s].
         """
         m, cfg = self.model, self.cfg
         nv = m.nv
         w = self.kp_weight.copy()
+        stance = np.asarray(stance, dtype=np.float64)
         for i in range(2):
-            if stance[i]:
+            if stance[i] > 0:
                 w[self.ankle_k[i]] = w[self.toe_k[i]] = cfg.w_stance
         sqrt_w = np.sqrt(w)[:, None, None]
         jd = self.dof_idx
-        stance_sole = np.repeat(np.asarray(stance, dtype=bool), 4)
-        ws = np.sqrt(cfg.w_stance)
+        stance_sole = np.repeat(stance > 0, 4)
+        ws = np.sqrt(cfg.w_stance * np.repeat(stance, 4)[stance_sole])[:, None]
         wr = np.sqrt([cfg.w_pelvis_rot, cfg.w_torso_rot])
         rot_targets = (pelvis_rot, torso_rot)
         K = len(self.kp_body)
@@ -180,7 +182,7 @@ class G1FrameIK:
             Jsole = Jall[K:K + 8, 2, :]
             rows = [(sqrt_w * Jall[:K]).reshape(-1, nv), ws * Jsole[stance_sole]]
             errs = [(sqrt_w[:, :, 0] * (targets - p)).reshape(-1),
-                    ws * (self.sole_radius - sole[:, 2])[stance_sole]]
+                    ws[:, 0] * (self.sole_radius - sole[:, 2])[stance_sole]]
             for j, body in enumerate((self.pelvis_body, self.torso_body)):
                 jacr = d.cdof[:, :3].T * self.ancestor_dofs[body]
                 rows.append(wr[j] * jacr)

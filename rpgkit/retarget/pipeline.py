@@ -52,6 +52,19 @@ def prepare_targets(clip: HumanClip, cfg: RetargetConfig, g1p: G1Proportions) ->
     return replace(tg, pos=pos), contact
 
 
+def stance_weights(contact: np.ndarray, ramp: int) -> np.ndarray:
+    """(T, 2) weights of the sole-flat task: 1 inside contact runs, ramping up over the first ``ramp``
+    frames of a run and down over its last ones (no snap of the ankle at touch-down and lift-off)."""
+    from rpgkit.retarget.contacts import runs
+
+    out = np.zeros(contact.shape)
+    for i in range(contact.shape[1]):
+        for a, b in runs(contact[:, i]):
+            k = np.arange(b - a)
+            out[a:b, i] = np.minimum(1.0, np.minimum(k + 1, b - a - k) / max(ramp, 1))
+    return out
+
+
 _SOLVERS: dict[str, G1FrameIK] = {}
 
 
@@ -88,8 +101,9 @@ def retarget_clip(clip: HumanClip, cfg: RetargetConfig | None = None, skill: str
     qpos = np.empty((T, ik.model.nq))
     ik.reset(tg.pos[0, 0], tg.pelvis_rot[0])
     q_prev = None
+    flat = stance_weights(contact, cfg.contact_ramp_frames)
     for t in range(T):
-        qpos[t] = ik.solve(tg.pos[t], tg.pelvis_rot[t], tg.torso_rot[t], contact[t], q_prev, dt,
+        qpos[t] = ik.solve(tg.pos[t], tg.pelvis_rot[t], tg.torso_rot[t], flat[t], q_prev, dt,
                            cfg.iters_first if t == 0 else cfg.iters)
         q_prev = qpos[t, ik.qpos_idx]
         if progress is not None and (t % 50 == 0 or t == T - 1):
