@@ -242,8 +242,9 @@ class TrackingEnv(VecEnv):
         if len(reset_ids):
             self.actor_obs.reset(reset_ids, state, phase)
             self.critic_obs.reset(reset_ids, state, phase)
-        actor = self.actor_obs(state, self._ref, self._future, phase)
-        critic = self.critic_obs(state, self._ref, self._future, phase, self.com_offset, self.mass_scale)
+        shared = self.actor_obs.reference(state, self._ref, self._future)  # noise-free: one copy for both
+        actor = self.actor_obs(state, self._ref, self._future, phase, shared)
+        critic = self.critic_obs(state, self._ref, self._future, phase, self.com_offset, self.mass_scale, shared)
         return TensorDict({"policy": actor, "critic": critic}, batch_size=[self.num_envs], device=self.device)
 
     # ------------------------------------------------------------------ rewards / terminations

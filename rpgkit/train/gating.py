@@ -55,12 +55,15 @@ class GatingNetwork(nn.Module):
             last = h
         layers.append(nn.Linear(last, 2 * self.num_experts))
         self.mlp = nn.Sequential(*layers)
+        # Input normalization (running statistics kept by the gating runner; identity until then).
+        self.register_buffer("in_mean", torch.zeros(self.in_dim))
+        self.register_buffer("in_std", torch.ones(self.in_dim))
         # Start uniform: the last layer at zero gives equal weights, so no expert is favoured a priori.
         nn.init.zeros_(self.mlp[-1].weight)
         nn.init.zeros_(self.mlp[-1].bias)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
-        return self.mlp(x).view(-1, 2, self.num_experts)
+        return self.mlp((x - self.in_mean) / self.in_std).view(-1, 2, self.num_experts)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.logits(x), dim=-1)

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import torch
 
 from rpgkit.robot import Robot
-from rpgkit.train.rotations import quat_rotate, quat_rotate_inverse, yaw_of, yaw_quat
+from rpgkit.train.rotations import quat_rotate_inverse, rotate_yaw, yaw_of
 
 HISTORY_STEPS = 4
 NUM_FUTURE = 2
@@ -145,15 +145,11 @@ def projected_gravity(root_quat: torch.Tensor) -> torch.Tensor:
 
 def points_in_heading_frame(points: torch.Tensor, root_pos: torch.Tensor, root_quat: torch.Tensor) -> torch.Tensor:
     """(N, B, 3) world points relative to ``root_pos``, rotated by the inverse of the root's heading."""
-    inv_heading = yaw_quat(-yaw_of(root_quat))[:, None, :]
-    return quat_rotate(inv_heading, points - root_pos[:, None, :])
+    return rotate_yaw(points - root_pos[:, None, :], -yaw_of(root_quat))
 
 
 def vectors_in_heading_frame(vec: torch.Tensor, root_quat: torch.Tensor) -> torch.Tensor:
-    inv_heading = yaw_quat(-yaw_of(root_quat))
-    while inv_heading.dim() < vec.dim():
-        inv_heading = inv_heading.unsqueeze(-2)
-    return quat_rotate(inv_heading, vec)
+    return rotate_yaw(vec, -yaw_of(root_quat))
 
 
 def root_lin_vel_body(root_lin_vel: torch.Tensor, root_quat: torch.Tensor) -> torch.Tensor:
@@ -302,9 +298,16 @@ class ActorObsBuilder:
         self.history = torch.cat([current[:, None], self.history[:, :-1]], dim=1)
         return obs.clamp(-CLIP, CLIP)
 
-    def __call__(self, state: RobotState, ref, future, phase: torch.Tensor) -> torch.Tensor:
-        """(N, 715) actor observation; pushes this step into the history."""
-        return self._stack(self.proprio(state, phase), self.reference(state, ref, future))
+    def __call__(
+        self, state: RobotState, ref, future, phase: torch.Tensor, reference_part: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """(N, 715) actor observation; pushes this step into the history.
+
+        ``reference_part`` may pass in ``self.reference(state, ref, future)`` computed already (it has
+        no noise, so the actor and critic builders can share it)."""
+        if reference_part is None:
+            reference_part = self.reference(state, ref, future)
+        return self._stack(self.proprio(state, phase), reference_part)
 
 
 class CriticObsBuilder(ActorObsBuilder):
@@ -329,10 +332,17 @@ class CriticObsBuilder(ActorObsBuilder):
         self.lin_vel_history[ids] = v[:, None, :].expand(-1, HISTORY_STEPS, -1)
 
     def __call__(
-        self, state, ref, future, phase, com_offset: torch.Tensor = None, mass_scale: torch.Tensor = None
+        self,
+        state,
+        ref,
+        future,
+        phase,
+        com_offset: torch.Tensor = None,
+        mass_scale: torch.Tensor = None,
+        reference_part: torch.Tensor | None = None,
     ) -> torch.Tensor:
         N = state.joint_pos.shape[0]
-        actor_part = super().__call__(state, ref, future, phase)
+        actor_part = super().__call__(state, ref, future, phase, reference_part)
         v = root_lin_vel_body(state.root_lin_vel, state.root_quat) * self.lin_vel_scale
         lin = torch.cat([v, self.lin_vel_history.flatten(1)], dim=-1)
         self.lin_vel_history = torch.cat([v[:, None], self.lin_vel_history[:, :-1]], dim=1)

@@ -52,3 +52,12 @@ def yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
 def quat_angle(q: torch.Tensor) -> torch.Tensor:
     """Rotation angle in [0, pi] of unit quaternions."""
     return 2.0 * torch.atan2(torch.linalg.norm(q[..., 1:], dim=-1), q[..., 0].abs())
+
+
+def rotate_yaw(v: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """Rotate vectors ``v`` (N, ..., 3) about world z by ``yaw`` (N,): a 2-D rotation of x, y."""
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    while c.dim() < v.dim() - 1:
+        c, s = c.unsqueeze(-1), s.unsqueeze(-1)
+    x, y = v[..., 0], v[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y, v[..., 2]], dim=-1)

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import torch
 
-from rpgkit.train.rotations import quat_mul, quat_rotate, yaw_of, yaw_quat
+from rpgkit.train.rotations import quat_mul, rotate_yaw, yaw_of, yaw_quat
 
 
 def rpg_episode_steps(skill_lengths_s: torch.Tensor, control_dt: float) -> int:
@@ -36,7 +36,7 @@ def anchor_offsets(
     The reference is mapped by ``p -> Rz(yaw) p + [dx, dy, 0]``; height is kept (the clip's own).
     """
     yaw = yaw_of(robot_root_quat) - yaw_of(ref_root_quat)
-    rotated = quat_rotate(yaw_quat(yaw), ref_root_pos)
+    rotated = rotate_yaw(ref_root_pos, yaw)
     return yaw, robot_root_pos[:, :2] - rotated[:, :2]
 
 
@@ -51,10 +51,10 @@ def align_motion_state(s, yaw: torch.Tensor, shift_xy: torch.Tensor):
         return x.expand(*like.shape[:-1], x.shape[-1])
 
     def pos(p):
-        return quat_rotate(expand(qz, p), p) + expand(shift, p)
+        return rotate_yaw(p, yaw) + expand(shift, p)
 
     def vec(v):
-        return quat_rotate(expand(qz, v), v)
+        return rotate_yaw(v, yaw)
 
     def rot(q):
         return quat_mul(expand(qz, q), q)
