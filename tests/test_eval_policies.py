@@ -85,5 +85,5 @@ def test_gate_weights_are_recorded_and_plotted(tmp_path):
     ev = Evaluation(["stand", "jump"], Sim2SimConfig(), 1, 0, {}, {}, {}, {},
                     {("gate", "transition", "stand", "jump", 0): r})
     paths = write_plots(ev, tmp_path)
-    assert [p.name for p in paths] == ["gating_gate_stand_to_jump.png"]
-    assert paths[0].stat().st_size > 10_000
+    assert [p.name for p in paths] == ["transition_gate_stand_to_jump.png", "gating_gate_stand_to_jump.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)

@@ -76,6 +76,8 @@ def test_skills_and_methods_parsing(tmp_path):
     skills = load_skills(tmp_path / "m.yaml")
     assert [s.name for s in skills] == ["B", "stand_a"]
     assert [s.name for s in load_skills(tmp_path)] == ["stand_a", "stand_b"]
+    (tmp_path / "train.yaml").write_text(f"motions:\n  - {{file: {b.name}, skill: kick}}\n  - {a.name}\n")
+    assert [s.name for s in load_skills(tmp_path / "train.yaml")] == ["kick", "stand_a"]  # rpgkit train format
     assert skill_name_from_path(tmp_path / "0-motions_raw_x_video_kick_level1_filter_amass.pkl") == "kick_level1"
     with pytest.raises(RpgkitError, match="one per skill"):
         parse_method("m=zero,zero,zero", 2)

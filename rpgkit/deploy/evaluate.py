@@ -44,7 +44,8 @@ def skill_name_from_path(path: Path) -> str:
 def load_skills(spec: str | Path) -> list[Skill]:
     """Skills from a motion file, a folder of motion files (sorted), or a manifest.
 
-    A manifest (YAML or JSON) is ``{skills: [{name: kick, motion: path}, ...]}``; environment variables
+    A manifest (YAML or JSON) is the project's ``{motions: [{file: path, skill: kick}, ...]}`` (as for
+    ``rpgkit train``) or ``{skills: [{name: kick, motion: path}, ...]}``; environment variables
     in paths are expanded (``${RPGKIT_DATA}/asap/g1/...``) and relative paths are resolved against the
     manifest's folder. The order is the manifest order.
     """
@@ -66,18 +67,23 @@ def load_skills(spec: str | Path) -> list[Skill]:
         doc = yaml.safe_load(path.read_text())  # JSON is YAML
     except yaml.YAMLError as exc:
         raise RpgkitError(f"{path}: not valid YAML/JSON ({exc})") from None
-    entries = doc.get("skills") if isinstance(doc, dict) else None
+    # The project's manifest (``motions: [{file, skill}]``, as ``rpgkit train``) or ``skills: [{name, motion}]``.
+    key, file_key, name_key = ("motions", "file", "skill") if isinstance(doc, dict) and "motions" in doc \
+        else ("skills", "motion", "name")
+    entries = doc.get(key) if isinstance(doc, dict) else None
     if not isinstance(entries, list) or not entries:
-        raise RpgkitError(f"{path}: field 'skills' must be a non-empty list of {{name, motion}}")
+        raise RpgkitError(f"{path}: expected a non-empty list 'motions: [{{file, skill}}]' "
+                          "(or 'skills: [{name, motion}]')")
     skills = []
     for i, e in enumerate(entries):
-        if not isinstance(e, dict) or "motion" not in e:
-            raise RpgkitError(f"{path}: skills[{i}] needs a 'motion' path (and optionally a 'name')")
-        p = Path(os.path.expandvars(str(e["motion"])))
+        e = {file_key: e} if isinstance(e, str) else e
+        if not isinstance(e, dict) or file_key not in e:
+            raise RpgkitError(f"{path}: {key}[{i}] needs a '{file_key}' path (and optionally a '{name_key}')")
+        p = Path(os.path.expandvars(str(e[file_key])))
         p = p if p.is_absolute() else path.parent / p
         if not p.is_file():
-            raise RpgkitError(f"{path}: skills[{i}].motion {p} not found")
-        skills.append(Skill(str(e.get("name") or skill_name_from_path(p)), p))
+            raise RpgkitError(f"{path}: {key}[{i}].{file_key} {p} not found")
+        skills.append(Skill(str(e.get(name_key) or e.get("name") or skill_name_from_path(p)), p))
     names = [s.name for s in skills]
     if len(set(names)) != len(names):
         raise RpgkitError(f"{path}: skill names must be unique, got {names}")
@@ -288,7 +294,8 @@ def run_eval(
 
 
 def write_plots(ev: Evaluation, folder: str | Path) -> list[Path]:
-    """A tracking plot per (method, skill) and a gating-weight plot per rollout that has gate weights."""
+    """Joint-tracking plots (each tracking rollout and the first trial of each transition, with the
+    switch marked) and a gating-weight plot for every rollout that has gate weights."""
     from rpgkit.deploy.plots import plot_gating, plot_tracking
     from rpgkit.robot import g1
 
@@ -297,9 +304,11 @@ def write_plots(ev: Evaluation, folder: str | Path) -> list[Path]:
     for (method, kind, a, b, _i), r in ev.rollouts.items():
         stem = f"{method}_{a}" if kind == "tracking" else f"{method}_{a}_to_{b}"
         stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem)
-        if kind == "tracking":
-            out.append(plot_tracking(r, folder / f"tracking_{stem}.png", g1.joint_names(ev.config.variant),
-                                     title=f"{method}: {a}" + (" (fell)" if r.fell else "")))
+        label = f"{method}: {a}"
+        if kind != "tracking":
+            label += f" -> {b} at {r.schedule.switch_times[0]:.2f} s"
+        out.append(plot_tracking(r, folder / f"{kind}_{stem}.png", g1.joint_names(ev.config.variant),
+                                 title=label + (" (fell)" if r.fell else "")))
         if "gate_weights" in r.arrays:
             out.append(plot_gating(r, folder / f"gating_{stem}.png", tuple(ev.skills),
                                    title=f"{method}: {a} -> {b}"))
