@@ -1,0 +1,100 @@
+"""Gating training end to end on a tiny run: frozen experts stay bit-identical, bundle, logs, resume."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from test_gating_policy import expert_checkpoint
+
+from rpgkit.errors import RpgkitError
+from rpgkit.motionlib import load_motion
+from rpgkit.train.config import TrainConfig
+from rpgkit.train.gating import load_gated_bundle
+from rpgkit.train.gating_runner import GATING_REWARD_WEIGHTS, GatingConfig, train_gating
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def expert_run(tmp_path_factory, robot23):
+    """An expert run folder as `rpgkit train experts` writes it: two skills on the shipped sample clip."""
+    root = tmp_path_factory.mktemp("experts")
+    punch = load_motion(REPO / "datasets/samples/punch_keyframed.npz")
+    slow = replace(punch, fps=punch.fps / 2, skill="slow_punch")  # a second skill: the same clip, half speed
+    punch.save(root / "punch.npz")
+    slow.save(root / "slow_punch.npz")
+    (root / "motions.yaml").write_text(
+        yaml.safe_dump(
+            {"motions": [{"file": "punch.npz", "skill": "punch"}, {"file": "slow_punch.npz", "skill": "slow_punch"}]}
+        )
+    )
+    cfg = TrainConfig().replace(num_envs=4)
+    cfg = cfg.replace(env=replace(cfg.env, num_threads=1, self_collision=False, gains="asap", default_pose="asap"))
+    (root / "config.yaml").write_text(
+        yaml.safe_dump(
+            {"config": cfg.to_dict(), "skills": ["punch", "slow_punch"], "motions": str(root / "motions.yaml")}
+        )
+    )
+    for i, s in enumerate(("punch", "slow_punch")):
+        (root / "experts" / s).mkdir(parents=True)
+        torch.save(expert_checkpoint(s, i, robot23), root / "experts" / s / "latest.pt")
+    return root
+
+
+def _cfg(**kw) -> GatingConfig:
+    base = dict(
+        num_envs=4,
+        iterations=2,
+        num_steps_per_env=8,
+        num_mini_batches=2,
+        num_learning_epochs=2,
+        gate_hidden_dims=(32,),
+        critic_hidden_dims=(32,),
+        save_interval=1,
+    )
+    return GatingConfig(**{**base, **kw})
+
+
+def test_gating_trains_only_the_gate_and_resumes(expert_run, tmp_path):
+    out = tmp_path / "gating_run"
+    before = {
+        s: torch.load(expert_run / "experts" / s / "latest.pt", weights_only=False)["actor_state_dict"]
+        for s in ("punch", "slow_punch")
+    }
+    runner = train_gating(expert_run, out, _cfg(), log=False)
+    assert runner.iteration == 2
+    # experts unchanged, bit for bit, inside the trained policy
+    for e in runner.policy.experts:
+        for k, v in e.actor.state_dict().items():
+            assert torch.equal(v, before[e.skill][k]), (e.skill, k)
+    # ... while the gate did move away from its uniform start
+    assert float(runner.policy.gate.mlp[-1].weight.detach().abs().sum()) > 0
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 3 and "mean_task_reward" in rows[0] and "smooth_loss" in rows[0]
+    policy, meta = load_gated_bundle(out / "gating" / "latest.pt")
+    assert policy.skills == ("punch", "slow_punch") and len(meta["motions"]) == 2
+    obs = torch.cat([torch.zeros(1, policy.obs_dim), policy.task_onehot(torch.tensor([0]))], dim=-1)
+    a, w = policy(obs)
+    assert torch.isfinite(a).all() and torch.allclose(w[:, :2].sum(-1), torch.ones(1))
+    with pytest.raises(RpgkitError, match="--resume"):
+        train_gating(expert_run, out, _cfg(), log=False)
+    again = train_gating(expert_run, out, _cfg(iterations=1), resume=True, log=False)
+    assert again.iteration == 3 and len((out / "metrics.csv").read_text().splitlines()) == 4
+
+
+def test_gating_config_and_errors(expert_run, tmp_path):
+    assert GATING_REWARD_WEIGHTS["torque_diff"] == -0.5 and GATING_REWARD_WEIGHTS["body_pos"] == 0.6
+    with pytest.raises(RpgkitError, match="unknown terms"):
+        GatingConfig.from_dict({"reward_weights": {"smoothness": 1.0}})
+    with pytest.raises(RpgkitError, match="valid fields"):
+        GatingConfig.from_dict({"gate_size": 3})
+    with pytest.raises(RpgkitError, match="has no expert"):
+        train_gating(expert_run, tmp_path / "x", _cfg(), skills=["punch", "kick"], log=False)
+    with pytest.raises(RpgkitError, match="no config.yaml"):
+        train_gating(tmp_path, tmp_path / "y", _cfg(), log=False)
+    assert np.isclose(GatingConfig().smooth_coef, 0.1)
