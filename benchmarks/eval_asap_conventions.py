@@ -50,6 +50,8 @@ VARIANTS: dict[str, tuple[dict, dict, tuple[str, str]]] = {
     "config term order": ({}, {"sorted_terms": False}, ("asap", "asap")),
     "phase without lead": ({}, {"phase_lead_steps": 0}, ("asap", "asap")),
     "phase lead 2 steps": ({}, {"phase_lead_steps": 2}, ("asap", "asap")),
+    "history includes current step": ({}, {"history_includes_current": True}, ("asap", "asap")),
+    "ang vel in world frame": ({}, {"ang_vel_in_world": True}, ("asap", "asap")),
     "init default pose": ({"init": "default"}, {}, ("asap", "asap")),
     "sim dt 5 ms": ({"sim_dt": 0.005}, {}, ("asap", "asap")),
     "pbhc gains": ({}, {}, ("pbhc", "asap")),
@@ -57,7 +59,11 @@ VARIANTS: dict[str, tuple[dict, dict, tuple[str, str]]] = {
     "obs noise x1": ({"obs_noise": 1.0, "seed": 0}, {}, ("asap", "asap")),
     "control delay 20 ms": ({"control_delay": 0.02}, {}, ("asap", "asap")),
     "friction 0.4": ({"friction": 0.4}, {}, ("asap", "asap")),
+    # What-if on the robot model (not a convention): ASAP trained on the pre-rev-1.0 G1 URDF whose
+    # torso_link weighs 8.562 kg (example-robot-data's rev 1.0: 6.78 kg): add the 1.782 kg difference.
+    "torso +1.78 kg (ASAP URDF)": ({}, {}, ("asap", "asap")),
 }
+MODEL_EDITS = {"torso +1.78 kg (ASAP URDF)": {"torso_link": 8.562 - 6.78}}  # kg added
 
 
 def make_policy(onnx: Path, conv: dict, gains: str, pose: str) -> AsapTrackingPolicy:
@@ -102,6 +108,13 @@ def main() -> int:
         for variant in track(list(VARIANTS), description=f"{skill}", console=console):
             cfg_over, conv, (gains, pose) = VARIANTS[variant]
             runner = Sim2SimRunner([clip], replace(Sim2SimConfig(), **cfg_over))
+            for body, extra in MODEL_EDITS.get(variant, {}).items():
+                import mujoco
+
+                bid = mujoco.mj_name2id(runner.model, mujoco.mjtObj.mjOBJ_BODY, body)
+                scale = (runner.model.body_mass[bid] + extra) / runner.model.body_mass[bid]
+                runner.model.body_inertia[bid] *= scale
+                runner.model.body_mass[bid] *= scale
             r = runner.run(make_policy(DATA / "asap/policies" / onnx, conv, gains, pose), stop_on_fall=True)
             m = tracking_metrics(r)
             results[skill][variant] = {"fell": r.fell, "fall_time": r.fall_time, **m}

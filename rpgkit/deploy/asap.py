@@ -59,11 +59,16 @@ class AsapObsConventions:
             base_ang_vel, projected_gravity, dof_pos, dof_vel, actions, ref_motion_phase).
         phase_lead_steps: the phase describes the reference ``lead`` control steps ahead of the robot's
             clock (HumanoidVerse queries the motion at ``(episode_length + 1) * dt``, so 1).
+        history_includes_current: the history block starts with the current step (False: HumanoidVerse
+            adds the step to the history after building the observation).
+        ang_vel_in_world: feed the pelvis angular velocity in the world frame (False: pelvis frame).
     """
 
     history_newest_first: bool = True
     sorted_terms: bool = True
     phase_lead_steps: int = 1
+    history_includes_current: bool = False
+    ang_vel_in_world: bool = False
 
 
 _CONFIG_ORDER = ("base_ang_vel", "projected_gravity", "dof_pos", "dof_vel", "actions", "ref_motion_phase")
@@ -85,9 +90,14 @@ class AsapObservation:
 
     def current_terms(self, inp: PolicyInput, phase: float) -> dict[str, np.ndarray]:
         """The six scaled per-step terms."""
+        ang_vel = inp.root_ang_vel_b
+        if self.conventions.ang_vel_in_world:
+            from scipy.spatial.transform import Rotation
+
+            ang_vel = Rotation.from_quat(np.asarray(inp.root_quat)[[1, 2, 3, 0]]).apply(ang_vel)
         raw = {
             "actions": inp.last_action,
-            "base_ang_vel": inp.root_ang_vel_b,
+            "base_ang_vel": ang_vel,
             "dof_pos": inp.joint_pos - self.default_joint_pos,
             "dof_vel": inp.joint_vel,
             "projected_gravity": inp.projected_gravity,
@@ -98,6 +108,8 @@ class AsapObservation:
     def build(self, inp: PolicyInput, phase: float) -> np.ndarray:
         """The (380,) observation for this step; then this step enters the history."""
         cur = self.current_terms(inp, phase)
+        if self.conventions.history_includes_current:
+            self._push(cur)
         hist = []
         for name, _, _ in self.terms:
             h = self._history[name]
@@ -107,9 +119,13 @@ class AsapObservation:
         order = sorted(blocks) if self.conventions.sorted_terms else [*_CONFIG_ORDER[:4], "history_actor",
                                                                         *_CONFIG_ORDER[4:]]
         obs = np.concatenate([blocks[k] for k in order])
+        if not self.conventions.history_includes_current:
+            self._push(cur)
+        return obs
+
+    def _push(self, cur: dict[str, np.ndarray]) -> None:
         for name, _, _ in self.terms:  # newest at index 0
             self._history[name] = np.concatenate([cur[name][None], self._history[name][:-1]], axis=0)
-        return obs
 
 
 class AsapTrackingPolicy:
