@@ -96,3 +96,22 @@ def test_unknown_reward_weight_is_a_clear_error(lib):
     cfg = dataclasses.replace(cfg, rewards=dataclasses.replace(cfg.rewards, weights=w))
     with pytest.raises(RpgkitError, match=r"unknown terms \['task_id'\]; valid terms: .*torque_diff"):
         TrackingEnv(lib, cfg)
+
+
+def test_grounding_puts_the_support_foot_on_the_floor():
+    from dataclasses import replace
+
+    import numpy as np
+    from _train_helpers import SAMPLE
+
+    from rpgkit.motionlib import load_motion
+    from rpgkit.train.motions import STANDING_ANKLE_HEIGHT, ground_offset, grounded
+
+    m = load_motion(SAMPLE).with_bodies()
+    lifted = replace(m, root_pos=m.root_pos + [0, 0, 0.07], body_pos_w=m.body_pos_w + [0, 0, 0.07])
+    g = grounded(lifted)
+    assert ground_offset(g) == pytest.approx(0.0, abs=1e-9)
+    assert g.meta["ground_offset_m"] == pytest.approx(ground_offset(lifted))
+    np.testing.assert_allclose(g.root_pos[:, :2], m.root_pos[:, :2])
+    feet = [list(g.body_names).index(n) for n in ("left_ankle_roll_link", "right_ankle_roll_link")]
+    assert np.percentile(g.body_pos_w[:, feet, 2].min(1), 25) == pytest.approx(STANDING_ANKLE_HEIGHT)

@@ -60,6 +60,8 @@ class EnvConfig:
         action_clip: actions are clipped to +-this before scaling (ASAP 100).
         residual_actions: False (paper): q* = q_default + 0.25 a; True: q* = q_ref + 0.25 a.
         push: apply DR pushes (interval and size in ``domain_rand``).
+        ground_reference: shift each clip vertically so its supporting foot stands on the floor of the
+            simulated G1 (``rpgkit.train.motions``; done by ``train_experts``).
     """
 
     gains: str = "pbhc"
@@ -77,6 +79,7 @@ class EnvConfig:
     action_clip: float = 100.0
     residual_actions: bool = False
     push: bool = True
+    ground_reference: bool = True
 
 
 @dataclass(frozen=True)

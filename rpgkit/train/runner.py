@@ -431,6 +431,10 @@ def train_experts(
         raise RpgkitError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --out")
     torch.set_num_threads(cfg.torch_threads)
     lib = MotionLib.load(motions, robot=cfg.robot, device=cfg.device)
+    if cfg.env.ground_reference:
+        from rpgkit.train.motions import grounded_library
+
+        lib = grounded_library(lib)
     env = TrackingEnv(lib, cfg)
     runner = MultiExpertRunner(env, cfg, run_dir, log=log)
     if resume:
