@@ -119,3 +119,29 @@ def test_cli_errors_are_one_line(tmp_path):
     res = CliRunner().invoke(app, ["eval", "--method", "x=zero", "--motions", str(tmp_path / "s.npz"),
                                    "--table", "nope"])
     assert res.exit_code == 2 and "valid tables" in res.output
+
+
+def test_evaluation_resumes_from_its_cache(tmp_path):
+    from rpgkit.deploy.evaluate import Method, evaluate
+    from rpgkit.deploy.policy import ReferenceHoldPolicy
+
+    _write_clip(tmp_path / "a.npz", seconds=0.8)
+    _write_clip(tmp_path / "b.npz", seconds=0.8)
+    skills = load_skills(tmp_path)
+    cache = tmp_path / "r.partial.json"
+    first = evaluate([Method("hold", ReferenceHoldPolicy(), ("hold",))], skills, ("tracking", "success"),
+                     n=2, cache_path=cache)
+    assert cache.is_file()
+
+    class _MustNotRun(ReferenceHoldPolicy):
+        def act(self, inp):
+            raise AssertionError("a cached rollout was simulated again")
+
+    again = evaluate([Method("hold", _MustNotRun(), ("hold",))], skills, ("tracking", "success"), n=2,
+                     cache_path=cache)
+    assert again.to_json()["tracking"] == first.to_json()["tracking"]
+    assert again.to_json()["success"] == first.to_json()["success"] == {"hold": {"a": {"a": 1.0, "b": 1.0},
+                                                                                "b": {"a": 1.0, "b": 1.0}}}
+    # Other settings: the cache is not used.
+    with pytest.raises(AssertionError, match="simulated again"):
+        evaluate([Method("hold", _MustNotRun(), ("hold",))], skills, ("tracking",), n=3, cache_path=cache)

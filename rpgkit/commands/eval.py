@@ -29,6 +29,8 @@ def register(app: typer.Typer) -> None:
         md_out: Path | None = typer.Option(None, "--md", help="Write the tables as Markdown."),
         video: Path | None = typer.Option(None, help="Record the tracking rollouts to this MP4."),
         plots: Path | None = typer.Option(None, help="Folder for tracking (and gating-weight) plots."),
+        resume: bool = typer.Option(False, help="Reuse the rollouts an interrupted run with the same --json "
+                                    "and settings finished (cache <json>.partial.json)."),
     ) -> None:
         """Run the sim2sim evaluator (own PD loop, its own sim rate) and print the paper's tables."""
         with user_errors():
@@ -43,7 +45,7 @@ def register(app: typer.Typer) -> None:
                 result = run_eval(
                     methods=method, motions=motions, table=table, n=n, seed=seed, sim_dt=sim_dt,
                     obs_noise=obs_noise, control_delay=delay, friction=friction, init=init, json_out=json_out,
-                    md_out=md_out, video=video, plots=plots,
+                    md_out=md_out, video=video, plots=plots, resume=resume,
                     progress=lambda msg: bar.update(task, description=msg),
                 )
             for t in result.tables:

@@ -7,6 +7,7 @@ experts: the paper's baseline) or a single policy that serves every skill (an RP
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from collections.abc import Callable
@@ -18,7 +19,7 @@ import numpy as np
 from rpgkit.deploy import metrics
 from rpgkit.deploy.policy import Policy, SwitchingPolicy, load_policy
 from rpgkit.deploy.reference import ReferenceClip, load_reference
-from rpgkit.deploy.sim2sim import Rollout, Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
 
 MOTION_SUFFIXES = (".npz", ".pkl", ".csv")
@@ -170,6 +171,41 @@ def switch_times(rng: np.random.Generator, duration_a: float, n: int, window: tu
     return np.maximum(np.round(t / 0.02) * 0.02, 0.02)
 
 
+class ResultCache:
+    """Finished pieces of an evaluation on disk (JSON), so an interrupted run resumes where it stopped.
+
+    Entries are keyed by method name + policy specs + experiment; the file also stores a fingerprint
+    of the settings (sim config, n, seed, skills), and a cache with another fingerprint is ignored.
+    """
+
+    def __init__(self, path: str | Path | None, fingerprint: dict) -> None:
+        self.path = Path(path) if path is not None else None
+        self.fingerprint = fingerprint
+        self.entries: dict = {}
+        if self.path is not None and self.path.is_file():
+            try:
+                doc = json.loads(self.path.read_text())
+            except (OSError, json.JSONDecodeError):
+                doc = {}
+            if doc.get("fingerprint") == fingerprint:
+                self.entries = doc.get("entries", {})
+
+    def get(self, key: str):
+        return self.entries.get(key)
+
+    def put(self, key: str, value) -> None:
+        self.entries[key] = value
+        if self.path is not None:
+            from rpgkit.deploy.tables import atomic_write_text
+
+            doc = {"fingerprint": self.fingerprint, "entries": self.entries}
+            atomic_write_text(self.path, json.dumps(_finite(doc)) + "\n")
+
+
+def _trial_seed(seed: int, *parts: int) -> int:
+    return int(np.random.SeedSequence([seed, *parts]).generate_state(1)[0])
+
+
 def evaluate(
     methods: list[Method],
     skills: list[Skill],
@@ -181,50 +217,66 @@ def evaluate(
     progress: Callable[[str], None] | None = None,
     keep_rollouts: bool = True,
     recorder_factory: Callable[[str], Callable] | None = None,
+    cache_path: str | Path | None = None,
 ) -> Evaluation:
     """Run the experiments behind ``tables`` (``tracking``, ``success``, ``smoothness``) for every method.
 
-    Tracking runs each skill's clip alone (one rollout; the runner is deterministic without noise).
-    Success and smoothness share the transition rollouts: for every pair (a, b), ``n`` trials start a
-    and switch to b at seeded random times in ``switch_window`` of a's clip, then run b to its end.
+    Tracking runs each skill's clip alone (one rollout). Success and smoothness share the transition
+    rollouts: for every pair (a, b), ``n`` trials start a and switch to b at seeded random times in
+    ``switch_window`` (fractions of a's clip), then run b to its end. Every rollout has its own seed
+    (observation noise), so results do not depend on order. With ``cache_path`` finished rollouts are
+    stored as they complete and reused by a rerun with the same settings.
     """
     clips = [ReferenceClip(load_reference(s.path), name=s.name) for s in skills]
     names = [s.name for s in skills]
     runner = Sim2SimRunner(clips, config)
+    fingerprint = {"config": dataclasses.asdict(config), "n": n, "seed": seed, "switch_window": list(switch_window),
+                   "skills": [[s.name, str(s.path)] for s in skills]}
+    cache = ResultCache(cache_path, fingerprint)
     tracking: dict = {}
     body: dict = {}
     success: dict = {}
     smooth: dict = {}
     rollouts: dict = {}
     say = progress or (lambda _msg: None)
-    for m in methods:
+    for mi, m in enumerate(methods):
+        tag = f"{m.name}={','.join(m.specs)}"
         if "tracking" in tables:
             tracking[m.name], body[m.name] = {}, {}
             for k, name in enumerate(names):
-                say(f"{m.name}: tracking {name}")
-                rec = recorder_factory(f"{m.name} {name}") if recorder_factory else None
-                r = runner.run(m.policy, Schedule((k,)), recorder=rec)
-                tracking[m.name][name] = metrics.tracking_metrics(r)
-                body[m.name][name] = metrics.body_metrics(r)
-                if keep_rollouts:
-                    rollouts[(m.name, "tracking", name, name, 0)] = r
+                key = f"{tag}|tracking|{name}"
+                hit = cache.get(key)
+                if hit is None:
+                    say(f"{m.name}: tracking {name}")
+                    rec = recorder_factory(f"{m.name} {name}") if recorder_factory else None
+                    r = runner.run(m.policy, Schedule((k,)), recorder=rec, seed=_trial_seed(seed, mi, k))
+                    hit = {"tracking": metrics.tracking_metrics(r), "body": metrics.body_metrics(r)}
+                    cache.put(key, hit)
+                    if keep_rollouts:
+                        rollouts[(m.name, "tracking", name, name, 0)] = r
+                tracking[m.name][name], body[m.name][name] = hit["tracking"], hit["body"]
         if "success" in tables or "smoothness" in tables:
             success[m.name], smooth[m.name] = {}, {}
-            rng = np.random.default_rng(seed)
+            rng = np.random.default_rng(seed)  # the same switch times for every method
             for a, name_a in enumerate(names):
                 success[m.name][name_a], smooth[m.name][name_a] = {}, {}
                 for b, name_b in enumerate(names):
                     times = switch_times(rng, clips[a].duration, n, switch_window)
-                    rs: list[Rollout] = []
+                    trials = []
                     for i, ts in enumerate(times):
-                        say(f"{m.name}: {name_a} -> {name_b} trial {i + 1}/{n}")
-                        r = runner.run(m.policy, Schedule((a, b), (float(ts),)))
-                        rs.append(r)
-                        if keep_rollouts and i == 0:
-                            rollouts[(m.name, "transition", name_a, name_b, i)] = r
-                    success[m.name][name_a][name_b] = metrics.success_rate(rs)
-                    vals = [metrics.transition_smoothness(r) for r in rs]
-                    vals = [v for v in vals if np.isfinite(v)]
+                        key = f"{tag}|transition|{name_a}|{name_b}|{i}|{ts:.3f}"
+                        hit = cache.get(key)
+                        if hit is None:
+                            say(f"{m.name}: {name_a} -> {name_b} trial {i + 1}/{n}")
+                            r = runner.run(m.policy, Schedule((a, b), (float(ts),)),
+                                           seed=_trial_seed(seed, mi, a, b, i))
+                            hit = {"fell": r.fell, "maccj": metrics.transition_smoothness(r)}
+                            cache.put(key, hit)
+                            if keep_rollouts and i == 0:
+                                rollouts[(m.name, "transition", name_a, name_b, i)] = r
+                        trials.append(hit)
+                    success[m.name][name_a][name_b] = float(np.mean([0.0 if t["fell"] else 1.0 for t in trials]))
+                    vals = [t["maccj"] for t in trials if t["maccj"] is not None and np.isfinite(t["maccj"])]
                     smooth[m.name][name_a][name_b] = float(np.mean(vals)) if vals else float("nan")
     return Evaluation(names, config, n, seed, tracking, body,
                       success if "success" in tables else {}, smooth if "smoothness" in tables else {},
@@ -256,8 +308,13 @@ def run_eval(
     video: str | Path | None = None,
     plots: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    resume: bool = False,
 ) -> EvalRun:
-    """The whole ``rpgkit eval`` command: parse specs, run the experiments, render and write outputs."""
+    """The whole ``rpgkit eval`` command: parse specs, run the experiments, render and write outputs.
+
+    With ``json_out``, finished rollouts are cached in ``<json_out>.partial.json`` while the run goes;
+    ``resume=True`` reuses that cache (same settings only); the cache is removed when the run ends.
+    """
     from rpgkit.deploy import tables as tables_mod
 
     valid = (*tables_mod.TABLE_NAMES, "all")
@@ -277,12 +334,17 @@ def run_eval(
         from rpgkit.deploy.video import RolloutVideo
 
         recorder = RolloutVideo(video)
+    cache_path = Path(json_out).with_suffix(".partial.json") if json_out is not None else None
+    if cache_path is not None and not resume:
+        cache_path.unlink(missing_ok=True)
     ev = evaluate(parsed, skills, names, config, n=n, seed=seed, progress=progress,
-                  recorder_factory=recorder.recorder if recorder is not None and "tracking" in names else None)
+                  recorder_factory=recorder.recorder if recorder is not None and "tracking" in names else None,
+                  cache_path=cache_path)
     result = ev.to_json()
     written: list[Path] = []
     if json_out is not None:
         written.append(ev.save_json(json_out))
+        cache_path.unlink(missing_ok=True)
     if md_out is not None:
         written.append(tables_mod.atomic_write_text(md_out, tables_mod.markdown_report(result, names)))
     if recorder is not None and (p := recorder.write()) is not None:

@@ -200,14 +200,17 @@ class Sim2SimRunner:
 
     # -- rollout ----------------------------------------------------------------------------------
     def run(self, policy: Policy, schedule: Schedule | None = None, recorder=None,
-            stop_on_fall: bool = True) -> Rollout:
+            stop_on_fall: bool = True, seed: int | None = None) -> Rollout:
         """Run ``policy`` over ``schedule`` (default: skill 0 alone) and record every control step.
 
         Args:
+            seed: reseed the observation noise for this rollout (None: continue the runner's stream).
             recorder: optional callable ``recorder(model, data, step)`` called each control step (video).
             stop_on_fall: end the rollout at the first fall (False: keep going to the end, still flagged).
         """
         schedule = schedule or Schedule((0,))
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
         for k in schedule.skills:
             if not 0 <= k < len(self.clips):
                 raise RpgkitError(f"schedule names skill {k}; the runner has {len(self.clips)} clips")
