@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco: previews render headless
 
 import typer
 from rich.console import Console
@@ -76,14 +79,20 @@ def register(app: typer.Typer) -> None:
                 for col in ("file", "frames", "pos_err_mean_mm", "foot_slide_frac", "penetration_frac",
                             "float_frac", "self_collision_frames", "fps_processed"):
                     table.add_column(col, justify="left" if col == "file" else "right")
+                skipped = [p for p, r in results.items() if "skipped" in r]
                 for path, rep in results.items():
-                    if "error" in rep or "skipped" in rep:
-                        table.add_row(Path(path).name, rep.get("error") or rep["skipped"], *[""] * 6)
+                    if "skipped" in rep:
+                        continue
+                    if "error" in rep:
+                        table.add_row(Path(path).name, "failed", *[""] * 6)
                         continue
                     table.add_row(Path(path).name, *[str(rep[k]) for k in ("frames", "pos_err_mean_mm",
                                   "foot_slide_frac", "penetration_frac", "float_frac", "self_collision_frames",
                                   "fps_processed")])
-                console.print(table)
+                if len(skipped) < len(results):
+                    console.print(table)
+                if skipped:
+                    console.print(f"skipped {len(skipped)} file(s): output exists (use --overwrite to redo)")
                 failed = [p for p, r in results.items() if "error" in r]
                 if failed:
                     raise RpgkitError(f"{len(failed)} of {len(results)} files failed (see above)")

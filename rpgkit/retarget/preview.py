@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-import mujoco
-import numpy as np
+# MuJoCo picks its GL backend when first imported; headless machines need EGL. Only a default.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
 
 from rpgkit.human.clip import HumanClip
 from rpgkit.human.smpl import JOINT_NAMES, PARENTS
@@ -53,7 +57,6 @@ def render_frames(motion: RobotMotion, human: HumanClip | None = None, frames: l
                   width: int = 960, height: int = 540, side_offset: float = 1.2, targets: np.ndarray | None = None):
     """Yield RGB frames (H, W, 3) uint8: robot at its pose, the human (ground-aligned, shifted ``side_offset``
     metres to the robot's left along world y), optional IK targets as small spheres on the robot."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     robot = load_robot(motion.robot)
     m = robot.mj_model
     d = mujoco.MjData(m)
