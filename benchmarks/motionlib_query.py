@@ -80,15 +80,18 @@ class NaiveLib:
         return [[self.query_one(int(m), float(t) + k * dt) for k in (0, 1, 2)] for m, t in zip(ids, times, strict=True)]
 
 
-def _median_rate(fn, n_envs: int, repeats: int, inner: int) -> tuple[float, list[float]]:
+def _median_rate(fn, n_envs: int, repeats: int, inner: int) -> tuple[float, float, list[float]]:
+    """Median env-queries per wall-clock second and per CPU second of this process (the latter is
+    what the work costs when the machine is shared with other jobs)."""
     fn()  # warm-up
-    rates = []
+    rates, cpu_rates = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(inner):
             fn()
         rates.append(n_envs * inner / (time.perf_counter() - t0))
-    return statistics.median(rates), rates
+        cpu_rates.append(n_envs * inner / max(time.process_time() - c0, 1e-9))
+    return statistics.median(rates), statistics.median(cpu_rates), rates
 
 
 def main() -> None:
@@ -118,23 +121,33 @@ def main() -> None:
 
     naive = NaiveLib(lib)
     b_ids, b_times = ids[: args.baseline_envs].numpy(), times[: args.baseline_envs].numpy()
-    rate, rates = _median_rate(ours, args.envs, args.repeats, inner=20)
-    rate_f, _ = _median_rate(ours_future_only, args.envs, args.repeats, inner=20)
-    base, base_rates = _median_rate(lambda: naive.step(b_ids, b_times), args.baseline_envs,
-                                    max(3, args.repeats // 3), 1)
+    load0 = os.getloadavg()[0]
+    rate, cpu_rate, rates = _median_rate(ours, args.envs, args.repeats, inner=20)
+    rate_f, _, _ = _median_rate(ours_future_only, args.envs, args.repeats, inner=20)
+    base, cpu_base, base_rates = _median_rate(lambda: naive.step(b_ids, b_times), args.baseline_envs,
+                                              max(3, args.repeats // 3), 1)
+    load = max(load0, os.getloadavg()[0])
 
     print(f"motions: {what}; {lib.num_motions} motions, {int(lib.num_frames.sum())} frames, load {load_s:.2f} s")
-    print(f"torch threads: {torch.get_num_threads()}, device: cpu, dtype: {lib.dtype}")
-    print(f"MotionLib   {args.envs} envs, current + 2 future frames: {rate / 1e6:.2f} M env-queries/s "
-          f"(median of {args.repeats}; {args.envs / rate * 1e3:.2f} ms per step)")
-    print(f"MotionLib   {args.envs} envs, query_future(steps=(1, 2)) only: {rate_f / 1e6:.2f} M env-queries/s")
-    print(f"baseline    naive per-env numpy loop, {args.baseline_envs} envs: {base / 1e3:.2f} k env-queries/s")
+    print(f"torch threads: {torch.get_num_threads()}, device: cpu, dtype: {lib.dtype}, slerp series order "
+          f"{lib._slerp_order}; load average {load:.1f} on {os.cpu_count()} cores")
+    print(f"MotionLib   {args.envs} envs, current + 2 future frames: {rate / 1e6:.2f} M env-queries/s wall "
+          f"(median of {args.repeats}; {args.envs / rate * 1e3:.2f} ms per step), {cpu_rate / 1e6:.2f} M per CPU-s")
+    print(f"MotionLib   {args.envs} envs, query_future(steps=(1, 2)) only: {rate_f / 1e6:.2f} M env-queries/s wall")
+    print(f"baseline    naive per-env numpy loop, {args.baseline_envs} envs: {base / 1e3:.2f} k env-queries/s wall, "
+          f"{cpu_base / 1e3:.2f} k per CPU-s")
     verdict = "met" if rate >= 1e6 else "NOT met"
-    print(f"ratio       {rate / base:.0f}x the baseline; goal >= 1 M env-queries/s: {verdict}")
+    print(f"ratio       {rate / base:.0f}x the baseline (wall), {cpu_rate / cpu_base:.0f}x (CPU); "
+          f"goal >= 1 M env-queries/s wall: {verdict}")
+    if load > os.cpu_count():
+        print(f"note        the machine is shared (load {load:.1f} > {os.cpu_count()} cores): wall-clock figures "
+              "are lower bounds; per-CPU-second figures show the cost of the work itself")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
         "motions": what, "envs": args.envs, "threads": torch.get_num_threads(),
+        "load_average": load, "slerp_series_order": lib._slerp_order,
         "env_queries_per_s_median": rate, "env_queries_per_s_all": rates,
+        "env_queries_per_cpu_s_median": cpu_rate, "baseline_env_queries_per_cpu_s_median": cpu_base,
         "future_only_env_queries_per_s_median": rate_f,
         "baseline_envs": args.baseline_envs, "baseline_env_queries_per_s_median": base,
         "baseline_all": base_rates, "ratio": rate / base, "goal_met": rate >= 1e6,

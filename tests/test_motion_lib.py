@@ -96,6 +96,51 @@ def test_slerp_takes_short_way_round():
     assert yaw == pytest.approx(20.0, abs=1e-4)
 
 
+def test_slerp_near_half_turn_between_frames():
+    # 170 deg between frames (quaternion angle ~pi/2, the largest the series has to cover).
+    q = Rotation.from_euler("x", [[0.0], [170.0]], degrees=True).as_quat()[:, [3, 0, 1, 2]]
+    lib = MotionLib.load(make_motion(T=2, fps=1.0, root_quat=q))
+    a = torch.linspace(0, 1, 11)
+    s = lib.query(torch.zeros(11, dtype=torch.long), a)
+    got = Rotation.from_quat(s.root_quat.double().numpy()[:, [1, 2, 3, 0]]).as_rotvec()[:, 0]
+    assert np.degrees(got) == pytest.approx(170.0 * a.double().numpy(), abs=1e-4)
+    assert torch.allclose(s.root_quat.norm(dim=-1), torch.ones(11), atol=1e-6)
+
+
+def test_slerp_series_is_slerp_for_any_angle():
+    from rpgkit.motionlib.motion_lib import slerp_series, slerp_tangents
+
+    rot = Rotation.random(200, random_state=0)
+    q = rot.as_quat()[:, [3, 0, 1, 2]].reshape(100, 2, 4)  # 100 "frames" of 2 quats, random angles
+    theta, perp = slerp_tangents(q)
+    assert theta.max() <= np.pi / 2 + 1e-12
+    coef = slerp_series(q, perp, theta, tol=1e-9)  # (F, K+1, Q, 4)
+    a = np.linspace(0, 1, 9)
+    series = np.einsum("ak,fkqc->afqc", a[:, None] ** np.arange(coef.shape[1]), coef)
+    exact = (np.cos(a[:, None, None, None] * theta[None, ..., None]) * q[None]
+             + np.sin(a[:, None, None, None] * theta[None, ..., None]) * perp[None])
+    assert np.abs(series - exact)[:, :-1].max() < 1e-8
+    # and exact slerp itself reaches the next frame (up to sign) at a = 1
+    nxt = exact[-1, :-1]
+    assert np.allclose(np.abs(np.sum(nxt * q[1:], axis=-1)), 1.0, atol=1e-9)
+
+
+def test_slerp_matches_scipy_on_real_motion(rpgkit_data):
+    from scipy.spatial.transform import Slerp
+
+    lib = MotionLib.load(rpgkit_data / "pbhc" / "Side_kick.pkl")
+    m = lib.motions[0]
+    t = torch.rand(500, generator=torch.Generator().manual_seed(0), dtype=torch.float64) * m.duration
+    s = lib.query(torch.zeros(500, dtype=torch.long), t.float())
+    frames = np.arange(m.num_frames) / m.fps
+    for name in ("pelvis", "left_ankle_roll_link", "right_elbow_link", "head_link"):
+        b = g1.TRACKED_POINT_NAMES.index(name)
+        slerp = Slerp(frames, Rotation.from_quat(m.body_quat_w[:, b, [1, 2, 3, 0]]))
+        ref = slerp(s.phase.double().numpy() * m.duration)
+        got = Rotation.from_quat(s.body_quat[:, b].double().numpy()[:, [1, 2, 3, 0]])
+        assert (got.inv() * ref).magnitude().max() < 1e-5  # rad
+
+
 def test_velocities_of_constant_velocity_motion(lib):
     ids = torch.tensor([1, 1, 1])
     s = lib.query(ids, torch.tensor([0.0, 0.5, 1.0]))  # includes both ends (one-sided differences)

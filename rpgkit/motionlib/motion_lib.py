@@ -58,29 +58,20 @@ class MotionState:
 
 
 class _Layout:
-    """Columns of the two packed per-frame tables.
-
-    ``vec`` (F, lin_width): everything that is linearly interpolated. ``rot`` (F, 12 Q): the Q
-    quaternions (root + tracked points) of frame f, the unit quaternion ``q_perp`` orthogonal to
-    each in the plane towards frame f+1, and the angle ``theta`` between the two (repeated for the
-    four components, so every query op runs on contiguous (N, 4Q) blocks instead of slow size-4
-    broadcasts), so that slerp is ``cos(a theta) q + sin(a theta) q_perp`` with no sign test or
-    arccos at query time.
-    """
+    """Columns of the packed per-frame vector table (everything that is linearly interpolated)."""
 
     def __init__(self, num_joints: int, num_points: int) -> None:
         J, P = num_joints, num_points
-        sizes = [("root_pos", 3), ("root_lin_vel", 3), ("root_ang_vel", 3), ("joint_pos", J), ("joint_vel", J),
-                 ("body_pos", 3 * P), ("body_lin_vel", 3 * P), ("body_ang_vel", 3 * P), ("contact", 2)]
+        # The root is tracked point 0 (the pelvis): its pose and velocities are that point's.
+        sizes = [("joint_pos", J), ("joint_vel", J), ("body_pos", 3 * P), ("body_lin_vel", 3 * P),
+                 ("body_ang_vel", 3 * P), ("contact", 2)]
         self.cols: dict[str, slice] = {}
         c = 0
         for name, n in sizes:
             self.cols[name] = slice(c, c + n)
             c += n
         self.lin_width = c
-        Q = self.num_quats = 1 + P
-        self.quat, self.quat_perp, self.theta = slice(0, 4 * Q), slice(4 * Q, 8 * Q), slice(8 * Q, 12 * Q)
-        self.rot_width = 12 * Q
+        self.num_quats = P
         self.num_joints, self.num_points = J, P
 
 
@@ -97,6 +88,37 @@ def slerp_tangents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     theta = np.arctan2(norm, dot)[..., 0]  # better conditioned than arccos(dot) near 0
     return (np.concatenate([theta, np.zeros_like(theta[:1])]),
             np.concatenate([perp, np.zeros_like(perp[:1])]))
+
+
+def slerp_series(q: np.ndarray, perp: np.ndarray, theta: np.ndarray, tol: float,
+                 max_order: int = 16) -> np.ndarray:
+    """Slerp as a polynomial in the blend ``a`` in [0, 1]: ``cos(a t) q + sin(a t) q_perp ~= sum_k
+    a^k C_k``, the lowest degree K whose fit of cos and sin (least squares on Chebyshev nodes,
+    checked on a dense grid) is within ``tol`` for every angle t.
+
+    Shapes: q, perp (F, Q, 4), theta (F, Q) -> (F, K+1, Q, 4). The error bound holds for any angle
+    (t <= pi/2 after sign alignment) and is far below float32 resolution at the default ``tol``.
+    """
+    nodes = 0.5 - 0.5 * np.cos(np.pi * (np.arange(64) + 0.5) / 64)
+    dense = np.linspace(0.0, 1.0, 257)
+    # The fit error grows with the angle: checking a grid of angles up to the largest is enough.
+    probe = np.linspace(0.0, float(theta.max(initial=0.0)), 65)
+    for K in range(1, max_order + 1):
+        fit = np.linalg.pinv(nodes[:, None] ** np.arange(K + 1))  # (K+1, nodes)
+        V = dense[:, None] ** np.arange(K + 1)
+        err = max(np.abs(V @ (fit @ f(nodes[:, None] * probe)) - f(dense[:, None] * probe)).max()
+                  for f in (np.cos, np.sin))
+        if err <= tol:
+            break
+    else:
+        raise RpgkitError(f"slerp series: no polynomial of degree <= {max_order} reaches {tol} (error {err})")
+    flat_t, flat_q, flat_p = theta.reshape(-1), q.reshape(-1, 4), perp.reshape(-1, 4)
+    out = np.empty((flat_t.shape[0], K + 1, 4))
+    for i in range(0, flat_t.shape[0], 65536):  # chunks bound the (nodes, angles) temporaries
+        j = slice(i, i + 65536)
+        c_cos, c_sin = fit @ np.cos(nodes[:, None] * flat_t[j]), fit @ np.sin(nodes[:, None] * flat_t[j])
+        out[j] = c_cos.T[..., None] * flat_q[j, None] + c_sin.T[..., None] * flat_p[j, None]
+    return np.ascontiguousarray(out.reshape(*theta.shape, K + 1, 4).transpose(0, 2, 1, 3))
 
 
 class MotionLib:
@@ -156,11 +178,20 @@ class MotionLib:
             vecs.append(vec)
             rots.append(rot)
         # One padding row so the (frame, frame + 1) pair of the very last frame stays in bounds.
-        vec, rot = np.concatenate(vecs), np.concatenate(rots)
-        vec, rot = np.concatenate([vec, vec[-1:]]), np.concatenate([rot, rot[-1:]])
+        vec = np.concatenate(vecs)
+        vec = np.concatenate([vec, vec[-1:]])
+        quats, perp, theta = (np.concatenate([r[i] for r in rots]) for i in range(3))
+        # Slerp as a short power series in the blend weight, exact to below the dtype's resolution
+        # (theta <= pi/2 after sign alignment, so K stays small): the whole quaternion part of a
+        # query is then one embedding_bag, like the vector part.
+        tol = 1e-8 if self.dtype == torch.float32 else 1e-13  # float32 resolution at 1 is 6e-8
+        coef = slerp_series(quats, perp, theta, tol)
+        self._slerp_order = coef.shape[1] - 1
+        coef = np.concatenate([coef, coef[-1:]]).reshape(-1, 4 * quats.shape[1])
         to = dict(device=self.device)
         self._vec = torch.as_tensor(vec, dtype=self.dtype, **to).contiguous()
-        self._rot = torch.as_tensor(rot, dtype=self.dtype, **to).contiguous()
+        self._quat_coef = torch.as_tensor(coef, dtype=self.dtype, **to).contiguous()
+        self._powers = torch.arange(self._slerp_order + 1, **to)
         self.num_frames = torch.tensor([m.num_frames for m in self.motions], dtype=torch.long, **to)
         self.fps = torch.tensor([m.fps for m in self.motions], dtype=self.dtype, **to)
         self.lengths = torch.tensor([m.duration for m in self.motions], dtype=self.dtype, **to)
@@ -168,32 +199,29 @@ class MotionLib:
         self._last_pair = (self.num_frames - 2).clamp(min=0)
         self._skill_index = torch.tensor([self.skill_names.index(s) for s in self.skills], dtype=torch.long, **to)
 
-    def _pack(self, m: RobotMotion) -> tuple[np.ndarray, np.ndarray]:
+    def _pack(self, m: RobotMotion) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """One motion's frames as rows of the packed table (velocities derived here)."""
         L = self._layout
         T, P = m.num_frames, L.num_points
-        root_quat = m.root_quat / np.linalg.norm(m.root_quat, axis=1, keepdims=True)
         body_quat = m.body_quat_w / np.linalg.norm(m.body_quat_w, axis=-1, keepdims=True)
         if m.contact is not None:
             contact = m.contact
         else:
             feet = [self.body_names.index(n) for n in g1.FEET_BODY_NAMES]
             contact = foot_contact(m.body_pos_w[:, feet], m.fps)
-        quats = np.concatenate([root_quat[:, None], body_quat], axis=1)  # (T, 1+P, 4)
+        if self.body_names[0] != "pelvis" or np.abs(m.body_pos_w[:, 0] - m.root_pos).max() > 1e-9:
+            raise RpgkitError("MotionLib: tracked point 0 must be the pelvis at the root")
+        quats = body_quat
         theta, perp = slerp_tangents(quats)
         vec = np.empty((T, L.lin_width))
         c = L.cols
-        vec[:, c["root_pos"]] = m.root_pos
-        vec[:, c["root_lin_vel"]] = linear_velocity(m.root_pos, m.fps)
-        vec[:, c["root_ang_vel"]] = angular_velocity(root_quat, m.fps)
         vec[:, c["joint_pos"]] = m.joint_pos
         vec[:, c["joint_vel"]] = linear_velocity(m.joint_pos, m.fps)
         vec[:, c["body_pos"]] = m.body_pos_w.reshape(T, 3 * P)
         vec[:, c["body_lin_vel"]] = linear_velocity(m.body_pos_w, m.fps).reshape(T, 3 * P)
         vec[:, c["body_ang_vel"]] = angular_velocity(body_quat, m.fps).reshape(T, 3 * P)
         vec[:, c["contact"]] = contact
-        rot = np.concatenate([quats.reshape(T, -1), perp.reshape(T, -1), np.repeat(theta, 4, axis=1)], axis=1)
-        return vec, rot
+        return vec, (quats, perp, theta)
 
     # ------------------------------------------------------------------ metadata
     @property
@@ -261,22 +289,25 @@ class MotionLib:
         rows = torch.stack([row, row + 1], dim=1)
         lin = F.embedding_bag(rows, self._vec, per_sample_weights=torch.cat([1.0 - alpha, alpha], dim=1),
                               mode="sum")
-        r = self._rot.index_select(0, row)
-        angle = alpha * r[:, L.theta]
-        quat = torch.addcmul(r[:, L.quat] * torch.cos(angle), r[:, L.quat_perp], torch.sin(angle))
+        # Quaternions: sum_k alpha^k C_k over the pair's K+1 series rows (slerp, see slerp_series).
+        # Root fields are views of tracked point 0 (the pelvis).
+        K = self._slerp_order
+        powers = torch.cat([torch.ones_like(alpha), alpha.expand(-1, K)], dim=1).cumprod_(dim=1)  # alpha^k
+        quat = F.embedding_bag(row[:, None] * (K + 1) + self._powers, self._quat_coef,
+                               per_sample_weights=powers, mode="sum")
         quat = quat.view(-1, L.num_quats, 4)
         phase = t / length.clamp(min=1e-9)
         lead = tuple(shape)
         c, P, J = L.cols, L.num_points, L.num_joints
         return MotionState(
-            root_pos=lin[:, c["root_pos"]].reshape(*lead, 3),
+            root_pos=lin[:, c["body_pos"]][:, :3].reshape(*lead, 3),
             root_quat=quat[:, 0].reshape(*lead, 4),
-            root_lin_vel=lin[:, c["root_lin_vel"]].reshape(*lead, 3),
-            root_ang_vel=lin[:, c["root_ang_vel"]].reshape(*lead, 3),
+            root_lin_vel=lin[:, c["body_lin_vel"]][:, :3].reshape(*lead, 3),
+            root_ang_vel=lin[:, c["body_ang_vel"]][:, :3].reshape(*lead, 3),
             joint_pos=lin[:, c["joint_pos"]].reshape(*lead, J),
             joint_vel=lin[:, c["joint_vel"]].reshape(*lead, J),
             body_pos=lin[:, c["body_pos"]].reshape(*lead, P, 3),
-            body_quat=quat[:, 1:].reshape(*lead, P, 4),
+            body_quat=quat.reshape(*lead, P, 4),
             body_lin_vel=lin[:, c["body_lin_vel"]].reshape(*lead, P, 3),
             body_ang_vel=lin[:, c["body_ang_vel"]].reshape(*lead, P, 3),
             contact=lin[:, c["contact"]].reshape(*lead, 2),
