@@ -55,7 +55,7 @@ class RetargetConfig:
     collision_margin: float = 0.04
     collision_min_dist: float = 0.005
     iters_first: int = 60
-    iters: int = 2
+    iters: int = 1
     tol: float = 2e-3
 
     def __post_init__(self) -> None:
