@@ -100,8 +100,9 @@ def main() -> None:
         retarget_clip(clip.slice(0, 10), cfg)  # warm: model compiled, caches filled
         T = clip.num_frames
         tg, _ = prepare_targets(clip, cfg, g1p)
-        runs = {"rpgkit": lambda: retarget_clip(clip, cfg), "rpgkit_iters2": lambda: retarget_clip(
-            clip, cfg.override(iters=2)), "mink_gmr_recipe": lambda: base.run(tg, clip.fps)}
+        runs = {"rpgkit": lambda c=clip: retarget_clip(c, cfg),
+                "rpgkit_iters2": lambda c=clip: retarget_clip(c, cfg.override(iters=2)),
+                "mink_gmr_recipe": lambda c=clip, tg=tg: base.run(tg, c.fps)}
         wall = {k: [] for k in runs}
         cpu = {k: [] for k in runs}
         for _ in range(args.repeats):
@@ -119,7 +120,7 @@ def main() -> None:
         table.add_column(col, justify="left" if col == "input" else "right")
     for label, r in rows.items():
         r["ratio_vs_mink"] = r["rpgkit_fps"] / r["mink_gmr_recipe_fps"]
-        cell = lambda k: f"{r[k + '_fps']:.0f} ({r[k + '_cpu_fps']:.0f})"  # noqa: E731
+        cell = lambda k, r=r: f"{r[k + '_fps']:.0f} ({r[k + '_cpu_fps']:.0f})"  # noqa: E731
         table.add_row(label, str(r["frames"]), cell("rpgkit"), cell("rpgkit_iters2"), cell("mink_gmr_recipe"),
                       f"{r['ratio_vs_mink']:.1f}x")
     Console(width=160).print(table)
