@@ -115,3 +115,20 @@ def test_grounding_puts_the_support_foot_on_the_floor():
     np.testing.assert_allclose(g.root_pos[:, :2], m.root_pos[:, :2])
     feet = [list(g.body_names).index(n) for n in ("left_ankle_roll_link", "right_ankle_roll_link")]
     assert np.percentile(g.body_pos_w[:, feet, 2].min(1), 25) == pytest.approx(STANDING_ANKLE_HEIGHT)
+
+
+def test_penalty_curriculum_scales_penalties_not_tracking(lib):
+    import dataclasses
+
+    sums = []
+    for on in (True, False):
+        cfg = tiny_cfg(p_trans=0.0, p_jump=0.0)
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, penalty_curriculum=on))
+        env = TrackingEnv(lib, cfg)
+        env.step(torch.ones(8, 23))
+        sums.append({k: v.clone() for k, v in env.episode_sums.items()})
+        assert env.penalty_scale == pytest.approx(0.1 if on else 1.0, rel=1e-3)
+        env.close()
+    torch.testing.assert_close(sums[0]["torque"], 0.1 * sums[1]["torque"], rtol=1e-3, atol=1e-9)
+    torch.testing.assert_close(sums[0]["joint_pos"], sums[1]["joint_pos"])
+    torch.testing.assert_close(sums[0]["termination"], sums[1]["termination"])

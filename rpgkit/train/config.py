@@ -60,6 +60,11 @@ class EnvConfig:
         action_clip: actions are clipped to +-this before scaling (ASAP 100).
         residual_actions: False (paper): q* = q_default + 0.25 a; True: q* = q_ref + 0.25 a.
         push: apply DR pushes (interval and size in ``domain_rand``).
+        penalty_curriculum: scale the penalty terms (``PENALTY_TERMS``: limits, contact force, slip,
+            torque, collision; not termination) by a factor that starts at ``penalty_scale_start`` and
+            grows by ``1 + penalty_degree`` per step while the mean episode length is above
+            ``curriculum_up_len`` (ASAP/PBHC's reward-penalty curriculum; the paper is silent on it,
+            but with full-size penalties a fresh policy earns mostly penalties).
         ground_reference: shift each clip vertically so its supporting foot stands on the floor of the
             simulated G1 (``rpgkit.train.motions``; done by ``train_experts``).
     """
@@ -79,6 +84,9 @@ class EnvConfig:
     action_clip: float = 100.0
     residual_actions: bool = False
     push: bool = True
+    penalty_curriculum: bool = True
+    penalty_scale_start: float = 0.1
+    penalty_degree: float = 1e-4
     ground_reference: bool = True
 
 

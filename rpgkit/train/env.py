@@ -59,6 +59,19 @@ REWARD_TERMS = (
 )
 
 
+# Terms the penalty curriculum scales (negative weights other than the termination penalty).
+PENALTY_TERMS = (
+    "joint_pos_limits",
+    "joint_vel_limits",
+    "torque_limits",
+    "feet_contact_forces",
+    "feet_slip",
+    "torque",
+    "torque_diff",
+    "collision",
+)
+
+
 class TrackingEnv(VecEnv):
     """See module docstring. ``motion_lib`` is a ``rpgkit.motionlib.MotionLib`` on ``cfg.device``."""
 
@@ -123,6 +136,7 @@ class TrackingEnv(VecEnv):
         self.last_contact = torch.zeros(N, 2, dtype=torch.bool, device=dev)
         self.next_push = torch.zeros(N, **f32)
         self.body_dist_limit = ec.body_dist_start
+        self.penalty_scale = ec.penalty_scale_start if ec.penalty_curriculum else 1.0
         self.mean_episode_length = 0.0
 
         self.actor_obs = ActorObsBuilder(r, N, cfg.obs, dev, generator=self.gen)
@@ -294,6 +308,8 @@ class TrackingEnv(VecEnv):
             if k == "termination":
                 continue
             r = self.dt * rc.weights[k] * terms[k]
+            if k in PENALTY_TERMS:
+                r = r * self.penalty_scale
             self.episode_sums[k] += r
             total += r
         return total, terms
@@ -313,8 +329,12 @@ class TrackingEnv(VecEnv):
             self.mean_episode_length = 0.99 * self.mean_episode_length + 0.01 * lengths
         if self.mean_episode_length > ec.curriculum_up_len:
             self.body_dist_limit = max(ec.body_dist_min, self.body_dist_limit * (1 - ec.body_dist_degree))
+            if ec.penalty_curriculum:
+                self.penalty_scale = min(1.0, self.penalty_scale * (1 + ec.penalty_degree))
         elif self.mean_episode_length < ec.curriculum_down_len:
             self.body_dist_limit = min(ec.body_dist_start, self.body_dist_limit * (1 + ec.body_dist_degree))
+            if ec.penalty_curriculum:
+                self.penalty_scale = max(ec.penalty_scale_start, self.penalty_scale * (1 - ec.penalty_degree))
 
     def _episode_log(self, ids: torch.Tensor) -> dict[str, float]:
         log = {}

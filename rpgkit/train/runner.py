@@ -259,6 +259,7 @@ class MultiExpertRunner:
             "learn_s": learn_s,
             "mean_reward": rewards.mean().item(),
             "body_dist_limit": env.body_dist_limit,
+            "penalty_scale": env.penalty_scale,
         }
         n_ep = sum(e["_n"] for e in ep_logs)
         if n_ep:
@@ -376,6 +377,7 @@ class MultiExpertRunner:
                 "env_steps": self.env_steps,
                 "wall_s": self.wall_s,
                 "body_dist_limit": env.body_dist_limit,
+                "penalty_scale": env.penalty_scale,
                 "mean_episode_length": env.mean_episode_length,
                 "sigma": env.sigma.state_dict(),
                 "episode_stats": self._episode_stats,
@@ -402,6 +404,7 @@ class MultiExpertRunner:
         env = self.env
         self.iteration, self.env_steps, self.wall_s = st["iteration"], st["env_steps"], st["wall_s"]
         env.body_dist_limit, env.mean_episode_length = st["body_dist_limit"], st["mean_episode_length"]
+        env.penalty_scale = st.get("penalty_scale", env.penalty_scale)
         env.sigma.load_state_dict(st["sigma"])
         self._episode_stats = dict(st.get("episode_stats", {}))
         torch.set_rng_state(st["torch_rng"])
