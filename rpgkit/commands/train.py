@@ -49,3 +49,29 @@ def register(app: typer.Typer) -> None:
                 f"{runner.iteration} iterations, {runner.env_steps} env steps in {runner.wall_s:.0f} s; "
                 f"checkpoints in {out / 'experts'}"
             )
+
+    @train_app.command("gating")
+    def gating(
+        experts: Path = typer.Option(..., help="Expert run folder (`rpgkit train experts --out`)."),
+        out: Path = typer.Option(..., help="Gating run folder (config.yaml, gating/*.pt bundles, tb/, metrics.csv)."),
+        num_envs: int = typer.Option(None, help="Parallel simulated worlds (default 64)."),
+        iterations: int = typer.Option(None, help="PPO iterations (24 control steps per world each)."),
+        config: Path = typer.Option(None, help="YAML with GatingConfig fields to override."),
+        motions: Path = typer.Option(None, help="Reference motions (default: the expert run's stored motions)."),
+        skills: str = typer.Option(None, help="Comma-separated subset of the experts (default: all)."),
+        seed: int = typer.Option(None, help="Random seed."),
+        resume: bool = typer.Option(False, help="Continue the gating run in --out."),
+    ) -> None:
+        """Train the RPG gate over frozen experts (softmax over 2N upper/lower weights, w^g reward)."""
+        with user_errors():
+            from rpgkit.train.gating_runner import GatingConfig, train_gating
+
+            cfg = GatingConfig.from_yaml(config) if config is not None else GatingConfig()
+            changes = {k: v for k, v in dict(num_envs=num_envs, iterations=iterations, seed=seed).items()
+                       if v is not None}
+            cfg = GatingConfig.from_dict({**cfg.to_dict(), **changes})
+            chosen = [s.strip() for s in skills.split(",")] if skills else None
+            runner = train_gating(experts, out, cfg, motions=motions, skills=chosen, resume=resume)
+            typer.echo(f"trained the gate over {len(runner.policy.skills)} experts ({', '.join(runner.policy.skills)}) "
+                       f"for {runner.iteration} iterations, {runner.env_steps} env steps in {runner.wall_s:.0f} s; "
+                       f"bundle {out / 'gating' / 'latest.pt'}")

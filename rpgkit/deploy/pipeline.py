@@ -637,9 +637,10 @@ def run_sim(
         source.close()
     arrays: dict[str, np.ndarray] = {}
     for k, v in rec.items():
-        if k in ("gate_weights", "ref_joint_pos"):
-            if v and all(x is not None for x in v):
-                arrays[k] = np.asarray(v)
+        if k in ("gate_weights", "ref_joint_pos"):  # only some steps have them: NaN elsewhere
+            width = next((len(x) for x in v if x is not None), None)
+            if width is not None:
+                arrays[k] = np.asarray([np.full(width, np.nan) if x is None else x for x in v])
             continue
         arrays[k] = np.asarray(v)
     return SessionReport(step * cdt, falls, list(pipeline.events), arrays, pipeline.skills.names)
