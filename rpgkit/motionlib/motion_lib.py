@@ -196,7 +196,8 @@ class MotionLib:
         self.fps = torch.tensor([m.fps for m in self.motions], dtype=self.dtype, **to)
         self.lengths = torch.tensor([m.duration for m in self.motions], dtype=self.dtype, **to)
         self._start = torch.tensor(starts, dtype=torch.long, **to)
-        self._last_pair = (self.num_frames - 2).clamp(min=0)
+        self._motion_float = torch.stack([self.lengths, self.fps], dim=1).contiguous()
+        self._motion_long = torch.stack([self._start, (self.num_frames - 2).clamp(min=0)], dim=1).contiguous()
         self._skill_index = torch.tensor([self.skill_names.index(s) for s in self.skills], dtype=torch.long, **to)
 
     def _pack(self, m: RobotMotion) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -243,8 +244,7 @@ class MotionLib:
         return self._skill_index[motion_ids]
 
     # ------------------------------------------------------------------ queries
-    def _wrap_times(self, motion_ids: torch.Tensor, times: torch.Tensor, end: str) -> torch.Tensor:
-        length = self.lengths[motion_ids]
+    def _wrap_times(self, times: torch.Tensor, length: torch.Tensor, end: str) -> torch.Tensor:
         if end == "clamp":
             return torch.minimum(times.clamp(min=0.0), length)
         if end == "loop":
@@ -253,8 +253,8 @@ class MotionLib:
 
     def phase(self, motion_ids: torch.Tensor, times: torch.Tensor, end: str = "clamp") -> torch.Tensor:
         """(N,) progress through each motion in [0, 1] (``end`` as in :meth:`query`)."""
-        t = self._wrap_times(motion_ids, times.to(self.dtype), end)
-        return t / self.lengths[motion_ids].clamp(min=1e-9)
+        length = self.lengths[motion_ids]
+        return self._wrap_times(times.to(self.dtype), length, end) / length.clamp(min=1e-9)
 
     def query(self, motion_ids: torch.Tensor, times: torch.Tensor, end: str = "clamp") -> MotionState:
         """Interpolated reference state of motion ``motion_ids[i]`` at ``times[i]`` seconds.
@@ -264,26 +264,30 @@ class MotionLib:
             times: (N,) float seconds; outside ``[0, length]`` they are clamped or wrapped (``end``).
             end: ``"clamp"`` (hold the last frame) or ``"loop"`` (wrap around).
         """
-        shape = times.shape
-        ids = motion_ids.expand(shape).reshape(-1) if motion_ids.shape != shape else motion_ids.reshape(-1)
-        return self._query_flat(ids, times.reshape(-1), end, shape)
+        if motion_ids.dim() != 1 or times.shape != motion_ids.shape:
+            raise RpgkitError(f"MotionLib.query: expected motion_ids (N,) and times (N,), got "
+                              f"{tuple(motion_ids.shape)} and {tuple(times.shape)}")
+        return self._query(motion_ids, times.to(self.dtype)[:, None], end, times.shape)
 
     def query_future(self, motion_ids: torch.Tensor, times: torch.Tensor, steps: Sequence[int] = (1, 2),
                      dt: float = 0.02, end: str = "clamp") -> MotionState:
         """States at ``times + k * dt`` for each ``k`` in ``steps``: every field gets a K axis after N."""
         offsets = torch.as_tensor(steps, dtype=self.dtype, device=self.device) * dt
         t = times.to(self.dtype)[:, None] + offsets[None, :]
-        ids = motion_ids[:, None].expand(t.shape)
-        return self._query_flat(ids.reshape(-1), t.reshape(-1), end, t.shape)
+        return self._query(motion_ids, t, end, t.shape)
 
-    def _query_flat(self, ids: torch.Tensor, times: torch.Tensor, end: str, shape: torch.Size) -> MotionState:
+    def _query(self, ids: torch.Tensor, times: torch.Tensor, end: str, shape: torch.Size) -> MotionState:
+        """``times`` (N, K) for the N motions ``ids`` (N,); per-motion values are gathered once per env."""
         L = self._layout
-        t = self._wrap_times(ids, times.to(self.dtype), end)
-        length = self.lengths[ids]
-        frame = t * self.fps[ids]
-        f0 = torch.minimum(frame.long(), self._last_pair[ids])  # t >= 0, so long() is floor()
-        alpha = (frame - f0.to(self.dtype)).clamp_(0.0, 1.0)[:, None]
-        row = self._start[ids] + f0
+        per_f = self._motion_float.index_select(0, ids)  # (N, 2): length, fps
+        per_i = self._motion_long.index_select(0, ids)  # (N, 2): first row, last frame pair
+        length = per_f[:, :1]
+        t = self._wrap_times(times, length, end)
+        frame = t * per_f[:, 1:]
+        f0 = torch.minimum(frame.long(), per_i[:, 1:])  # t >= 0, so long() is floor()
+        alpha = (frame - f0.to(self.dtype)).clamp_(0.0, 1.0).reshape(-1, 1)
+        row = (per_i[:, :1] + f0).reshape(-1)
+        phase = t / length.clamp(min=1e-9)
         # Vector part: embedding_bag gathers both rows of the pair and sums them with the lerp
         # weights in one pass (no (N, 2, width) temporary), which is the bulk of the work.
         rows = torch.stack([row, row + 1], dim=1)
@@ -296,7 +300,6 @@ class MotionLib:
         quat = F.embedding_bag(row[:, None] * (K + 1) + self._powers, self._quat_coef,
                                per_sample_weights=powers, mode="sum")
         quat = quat.view(-1, L.num_quats, 4)
-        phase = t / length.clamp(min=1e-9)
         lead = tuple(shape)
         c, P, J = L.cols, L.num_points, L.num_joints
         return MotionState(
