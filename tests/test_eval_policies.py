@@ -10,6 +10,7 @@ from test_eval_sim2sim import jump_clip, standing_clip
 from rpgkit.deploy.evaluate import Evaluation, write_plots
 from rpgkit.deploy.policy import ControlSpec, PolicyOutput, ZeroActionPolicy, load_policy
 from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.errors import RpgkitError
 from rpgkit.robot import load_robot
 
 
@@ -38,21 +39,47 @@ def _write_checkpoint(path, gains="pbhc", pose="pbhc"):
 
 def test_rpgkit_checkpoint_runs_with_its_own_gains_and_pose(tmp_path):
     robot = _write_checkpoint(tmp_path / "latest.pt")
+    clip = standing_clip(0.6)
+    with pytest.raises(RpgkitError, match="reference motion"):
+        load_policy(str(tmp_path / "latest.pt"))  # no run folder and no clips given
     for spec in (str(tmp_path / "latest.pt"), str(tmp_path)):
-        policy = load_policy(spec)
-        assert policy.name == "stand@7"
+        policy = load_policy(spec, motions=[clip.motion])
+        assert policy.name == "stand" and policy.skills == ("stand",)
         np.testing.assert_allclose(policy.control.kp, robot.kp)
         np.testing.assert_allclose(policy.control.default_joint_pos, robot.default_joint_pos)  # PBHC arms bent
         assert policy.control.control_dt == pytest.approx(0.02)
-    clips = [standing_clip(0.6)]
-    runner = Sim2SimRunner(clips, Sim2SimConfig(sim_dt=0.002))
+    runner = Sim2SimRunner([clip], Sim2SimConfig(sim_dt=0.002))
     r = runner.run(policy, stop_on_fall=False)
     assert np.all(r.action == 0.0)
     # Same physics as a zero-action policy with the checkpoint's (PBHC) gains and pose.
-    zero = ZeroActionPolicy(robot)
-    r0 = runner.run(zero, stop_on_fall=False)
+    r0 = runner.run(ZeroActionPolicy(robot), stop_on_fall=False)
     np.testing.assert_allclose(r.joint_pos, r0.joint_pos, atol=1e-5)  # float32 checkpoint gains
     np.testing.assert_allclose(r.joint_target[0], robot.default_joint_pos, atol=1e-6)
+
+
+def test_rpgkit_onnx_export_runs_like_its_checkpoint(tmp_path):
+    from rpgkit.deploy.export import PolicyMetadata, export_onnx
+    from rpgkit.train.gating_policy import exportable
+    from rpgkit.train.observations import actor_layout
+
+    robot = _write_checkpoint(tmp_path / "latest.pt")
+    clip = jump_clip()
+    torch_policy = load_policy(str(tmp_path / "latest.pt"), motions=[clip.motion])
+    # Give the network non-zero output so the comparison means something.
+    with torch.no_grad():
+        for p in torch_policy.net.actor.parameters():
+            p.add_(0.01 * torch.randn(p.shape, generator=torch.Generator().manual_seed(p.numel())))
+    module, outputs = exportable(torch_policy.net)
+    meta = PolicyMetadata.for_robot(robot, kind="expert", obs_terms=actor_layout(robot.num_joints),
+                                    extra={"skill": "jump"})
+    onnx_path = export_onnx(module, meta, tmp_path / "expert.onnx", output_names=outputs)
+    onnx_policy = load_policy(str(onnx_path), motions=[clip.motion])
+    assert onnx_policy.skills == ("jump",)
+    runner = Sim2SimRunner([clip])
+    r_torch = runner.run(torch_policy, stop_on_fall=False)
+    r_onnx = runner.run(onnx_policy, stop_on_fall=False)
+    assert np.abs(r_torch.action).max() > 1e-3
+    np.testing.assert_allclose(r_onnx.action[:20], r_torch.action[:20], atol=1e-4)
 
 
 class _FakeGate:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from rpgkit.deploy import metrics
-from rpgkit.deploy.policy import Policy, SwitchingPolicy, load_policy
+from rpgkit.deploy.policy import Policy, PolicyInput, PolicyOutput, SwitchingPolicy, load_policy
 from rpgkit.deploy.reference import ReferenceClip, load_reference
 from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
@@ -100,23 +100,64 @@ class Method:
     specs: tuple[str, ...]
 
 
-def parse_method(text: str, num_skills: int, policy_loader: Callable[[str], Policy] = load_policy) -> Method:
-    """``NAME=POLICY[,POLICY...]``: one policy per skill (hard switching) or one for all skills."""
+def parse_method(text: str, skills: int | list[str], motions: list | None = None,
+                 policy_loader: Callable[..., Policy] | None = None) -> Method:
+    """``NAME=POLICY[,POLICY...]``: one policy per skill (hard switching) or one for all skills.
+
+    ``skills`` are the evaluation's skill names (or just their number) and ``motions`` their clips
+    (``RobotMotion`` with ``skill`` = the name), handed to policies that need reference clips: the
+    i-th of several policies gets clip i, a single policy gets all. A single policy that names its own
+    skills (a gated bundle: ``policy.skills``) is mapped onto the evaluation's skills by name.
+    """
+    names = [f"skill{i}" for i in range(skills)] if isinstance(skills, int) else list(skills)
     if "=" not in text:
         raise RpgkitError(f"--method {text!r}: expected NAME=POLICY[,POLICY...]")
     name, rest = text.split("=", 1)
     specs = tuple(s.strip() for s in rest.split(",") if s.strip())
     if not name or not specs:
         raise RpgkitError(f"--method {text!r}: expected NAME=POLICY[,POLICY...]")
-    if len(specs) not in (1, num_skills):
+    if len(specs) not in (1, len(names)):
         raise RpgkitError(
-            f"--method {name}: {len(specs)} policies for {num_skills} skills; give one per skill (in "
+            f"--method {name}: {len(specs)} policies for {len(names)} skills; give one per skill (in "
             "--motions order) or a single policy for all skills"
         )
-    policies = [policy_loader(s) for s in specs]
-    # One policy serves every skill (a gating bundle or a skill-agnostic policy); several are switched.
-    policy = policies[0] if len(policies) == 1 else SwitchingPolicy(policies, name=name)
+    loader = policy_loader or (lambda spec, ms: load_policy(spec, motions=ms))
+    if motions is None:
+        policies = [loader(s, None) for s in specs]
+    elif len(specs) == 1:
+        policies = [loader(specs[0], list(motions))]
+    else:
+        policies = [loader(s, [motions[i]]) for i, s in enumerate(specs)]
+    if len(policies) > 1:
+        return Method(name, SwitchingPolicy(policies, name=name), specs)
+    policy = policies[0]
+    own = tuple(getattr(policy, "skills", ()) or ())
+    if len(own) > 1 and not isinstance(skills, int):
+        policy = SkillByName(policy, names)
     return Method(name, policy, specs)
+
+
+class SkillByName:
+    """A multi-skill policy (gated bundle) driven by the evaluation's skill indices, matched by name."""
+
+    def __init__(self, policy: Policy, eval_skills: list[str]) -> None:
+        own = list(policy.skills)
+        missing = [s for s in eval_skills if s not in own]
+        if missing:
+            raise RpgkitError(f"policy {policy.name!r} has no skills {missing}; its skills: {own} "
+                              "(name the --motions skills accordingly)")
+        self.policy, self.name = policy, policy.name
+        self._index = [own.index(s) for s in eval_skills]
+
+    @property
+    def control(self):
+        return self.policy.control
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def act(self, inp: PolicyInput) -> PolicyOutput:
+        return self.policy.act(dataclasses.replace(inp, skill=self._index[inp.skill]))
 
 
 @dataclass
@@ -324,7 +365,8 @@ def run_eval(
         raise RpgkitError(f"--n must be >= 1, got {n}")
     names = tables_mod.TABLE_NAMES if table == "all" else (table,)
     skills = load_skills(motions)
-    parsed = [parse_method(m, len(skills)) for m in methods]
+    motions = [dataclasses.replace(load_reference(s.path), skill=s.name) for s in skills]
+    parsed = [parse_method(m, [s.name for s in skills], motions) for m in methods]
     if len({m.name for m in parsed}) != len(parsed):
         raise RpgkitError(f"--method names must be unique, got {[m.name for m in parsed]}")
     config = Sim2SimConfig(sim_dt=sim_dt, obs_noise=obs_noise, control_delay=control_delay, friction=friction,

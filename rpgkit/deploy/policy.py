@@ -10,9 +10,9 @@ action scale in a :class:`ControlSpec`, read from its checkpoint or ONNX metadat
 
 - ``asap:PATH`` or an ``.onnx`` without rpgkit metadata: an ASAP/HumanoidVerse tracking expert
   (380-value actor observation, :mod:`rpgkit.deploy.asap`);
-- a ``.pt`` rpgkit expert checkpoint or expert folder: :class:`~rpgkit.deploy.rpgkit_policy.RpgkitExpertPolicy`
-  (the 715-value observation built by :mod:`rpgkit.train`'s own builder);
-- an ``.onnx`` with rpgkit metadata: the rpgkit ONNX loader of :mod:`rpgkit.train`, when it exists;
+- a ``.pt`` rpgkit expert checkpoint / gated bundle (file or folder), or an ``.onnx`` with rpgkit
+  metadata: :mod:`rpgkit.deploy.rpgkit_policy` (the 715-value training observation, clips re-anchored
+  under the robot at each skill start);
 - ``zero``: action 0, i.e. hold the default pose with the training gains (falls without balance);
 - ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance).
 """
@@ -211,8 +211,12 @@ def _onnx_metadata(path: Path) -> dict[str, str]:
 BUILTIN_POLICIES = ("zero", "hold")
 
 
-def load_policy(spec: str, robot: Robot | None = None) -> Policy:
-    """A policy from a command-line spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt``, ``zero`` or ``hold``."""
+def load_policy(spec: str, robot: Robot | None = None, motions: list | None = None) -> Policy:
+    """A policy from a command-line spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt``, ``zero`` or ``hold``.
+
+    ``motions`` are the evaluation's reference clips (``RobotMotion`` with ``skill`` names) for rpgkit
+    policies that do not carry their own (ONNX exports, experts outside their run folder).
+    """
     robot = robot if robot is not None else load_robot("g1_23dof")
     if spec == "zero":
         return ZeroActionPolicy(robot)
@@ -220,8 +224,8 @@ def load_policy(spec: str, robot: Robot | None = None) -> Policy:
         return ReferenceHoldPolicy(robot)
     force_asap = spec.startswith("asap:")
     path = Path(spec.removeprefix("asap:"))
-    if path.is_dir() and (path / "latest.pt").is_file() and not force_asap:
-        return _load_rpgkit_checkpoint(path)
+    if path.is_dir() and not force_asap and any((path / p).is_file() for p in ("latest.pt", "gating/latest.pt")):
+        return _load_rpgkit_checkpoint(path, motions)
     if not path.is_file():
         raise RpgkitError(
             f"policy {spec!r}: file {path} not found; expected asap:PATH, PATH.onnx, PATH.pt or one of "
@@ -233,28 +237,25 @@ def load_policy(spec: str, robot: Robot | None = None) -> Policy:
             from rpgkit.deploy.asap import AsapTrackingPolicy
 
             return AsapTrackingPolicy(path)
-        return _load_rpgkit_onnx(path, meta)
+        return _load_rpgkit_onnx(path, motions)
     if force_asap:
         raise RpgkitError(f"policy {spec!r}: asap: expects an .onnx file, got {path.suffix!r}")
     if path.suffix in (".pt", ".pth"):
-        return _load_rpgkit_checkpoint(path)
+        return _load_rpgkit_checkpoint(path, motions)
     raise RpgkitError(f"policy {spec!r}: unsupported file type {path.suffix!r}; expected .onnx or .pt")
 
 
-def _load_rpgkit_checkpoint(path: Path) -> Policy:
+def _load_rpgkit_checkpoint(path: Path, motions: list | None) -> Policy:
     try:
-        from rpgkit.deploy.rpgkit_policy import RpgkitExpertPolicy
+        from rpgkit.deploy.rpgkit_policy import load_rpgkit_checkpoint
     except ImportError as exc:
         raise RpgkitError(f"{path}: rpgkit checkpoints need rpgkit.train ({exc})") from None
-    return RpgkitExpertPolicy(path)
+    return load_rpgkit_checkpoint(path, motions)
 
 
-def _load_rpgkit_onnx(path: Path, meta: dict[str, str]) -> Policy:
+def _load_rpgkit_onnx(path: Path, motions: list | None) -> Policy:
     try:
-        from rpgkit.train import load_onnx_policy
-    except ImportError:
-        raise RpgkitError(
-            f"{path}: ONNX with rpgkit metadata ({sorted(meta)}) needs rpgkit.train.load_onnx_policy, "
-            "which this installation lacks"
-        ) from None
-    return load_onnx_policy(path)
+        from rpgkit.deploy.rpgkit_policy import load_rpgkit_onnx
+    except ImportError as exc:
+        raise RpgkitError(f"{path}: rpgkit ONNX policies need rpgkit.train ({exc})") from None
+    return load_rpgkit_onnx(path, motions)
