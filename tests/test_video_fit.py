@@ -106,3 +106,25 @@ def test_nobody_found_is_a_clear_error(rpgkit_data):
     empty = replace(track, detected=np.zeros_like(track.detected))
     with pytest.raises(VideoError, match="no person found in any of the 119 frames"):
         fit_track(empty, source="empty.mp4")
+
+
+def _rotation_rate_p99(poses: np.ndarray, fps: float) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    p = poses.reshape(len(poses), 24, 3)
+    out = []
+    for j in range(24):
+        r = Rotation.from_rotvec(p[:, j])
+        out.append(np.percentile((r[1:] * r[:-1].inv()).magnitude() * fps, 99))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", ["kick_level1", "CR7_level1"])
+def test_rotations_do_not_flip_on_noisy_landmarks(rpgkit_data, name):
+    """Twist about a bone is invisible in positions; the fit must not let it spin or flip by 180 deg."""
+    z = np.load(rpgkit_data / "asap" / "smpl" / f"video_{name}_filter_amass.npz")
+    _, track = _scene(rpgkit_data, name, noise_px=2.0, noise_m=0.015)
+    fit = fit_track(track, FitConfig(height_m=1.7))
+    got = _rotation_rate_p99(fit.clip.poses, 30.0)
+    truth = _rotation_rate_p99(z["poses"], 30.0)
+    assert got.max() < 2.5 * truth.max() + 5.0, dict(zip(smpl.JOINT_NAMES, got.round(1), strict=True))

@@ -39,6 +39,7 @@ from rpgkit.video.temporal import fill_gaps, lowpass
 
 _J = {n: i for i, n in enumerate(smpl.JOINT_NAMES)}
 GAP_WEIGHT = 0.05  # IK weight of interpolated (never seen) joint targets
+MAX_WRIST_BEND_DEG = 60.0
 PLANTED_WEIGHT = 4.0  # IK weight of a planted foot (others are at most 1)
 
 
@@ -73,6 +74,29 @@ class VideoFit:
     track: LandmarkTrack
     landmark_joints: np.ndarray  # (T, 24, 3) raw hip-centred SMPL joints from the landmarks [m], NaN in gaps
     scale: float  # factor applied to MediaPipe's metric landmarks
+
+
+def limit_hand_bend(joints: np.ndarray, max_deg: float = MAX_WRIST_BEND_DEG) -> np.ndarray:
+    """Turn each hand target into a cone of ``max_deg`` around its forearm, keeping its distance.
+
+    The hand joint comes from the finger-knuckle landmarks, which swing wildly when the hand is small
+    or hidden; a human wrist bends at most about 80 degrees, and a wild hand point would spin the wrist.
+    """
+    out = joints.copy()
+    cos_max, sin_max = np.cos(np.deg2rad(max_deg)), np.sin(np.deg2rad(max_deg))
+    for hand, wrist, elbow in ((_J["left_hand"], _J["left_wrist"], _J["left_elbow"]),
+                               (_J["right_hand"], _J["right_wrist"], _J["right_elbow"])):
+        v = joints[:, hand] - joints[:, wrist]
+        length = np.linalg.norm(v, axis=-1, keepdims=True)
+        a = joints[:, wrist] - joints[:, elbow]
+        a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-9)
+        u = v / np.maximum(length, 1e-9)
+        cos = np.sum(u * a, axis=-1, keepdims=True)
+        perp = u - cos * a
+        perp = perp / np.maximum(np.linalg.norm(perp, axis=-1, keepdims=True), 1e-9)
+        clamped = a * cos_max + perp * sin_max
+        out[:, hand] = joints[:, wrist] + length * np.where(cos < cos_max, clamped, u)
+    return out
 
 
 def estimate_offsets(joints: np.ndarray, conf: np.ndarray, min_conf: float = 0.5) -> np.ndarray:
@@ -146,7 +170,7 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     for hand, wrist in ((_J["left_hand"], _J["left_wrist"]), (_J["right_hand"], _J["right_wrist"])):
         body[:, hand] = body[:, wrist] + lowpass(joints_local[:, hand] - joints_local[:, wrist], fps,
                                                  cfg.hand_cutoff_hz)
-    joints_cam = body + root[:, None]
+    joints_cam = limit_hand_bend(body) + root[:, None]
 
     grounding = estimate_grounding(joints_cam, fps, offsets, cfg.contact_speed)
     targets = grounding.to_world(joints_cam)

@@ -11,7 +11,9 @@ Two stages, both batched over frames (no Python loop over frames):
 2. **Levenberg-Marquardt refinement** of all joint rotations and the root translation against the
    confidence-weighted position error. The Jacobian is geometric: a small world-frame rotation
    ``w`` at joint ``j`` moves every descendant ``k`` by ``w x (p_k - p_j)``. A joint's twist about its
-   own bone is not observable from positions; the damping keeps it at the analytic start.
+   own bone is not observable from positions; the damping keeps it at the analytic start. The end
+   joints (head, toe-balls, hands) are targets *relative to their parent*: they only set the parent's
+   direction and never drag the chain (a noisy hand point would otherwise pull the whole arm).
 
 Rotations follow :func:`rpgkit.human.smpl.smpl_fk`: local axis-angle in the SMPL model frame, the root
 rotation maps the SMPL frame into the z-up world, ``pelvis = trans + offsets[0]``.
@@ -50,7 +52,16 @@ _HINGES = {
     _J["left_shoulder"]: (_J["left_elbow"], _J["left_wrist"], np.array([0.0, -1.0, 0.0])),
     _J["right_shoulder"]: (_J["right_elbow"], _J["right_wrist"], np.array([0.0, 1.0, 0.0])),
 }
-_BEND_FULL = np.sin(np.deg2rad(25.0))  # limb bend at which the hinge hint has full weight
+# The hinge hint fades in between these limb bends: below, the plane normal is noise (a straight
+# limb, or one that looks hyperextended) and would flip the limb's twist by 180 degrees.
+_BEND_START, _BEND_FULL = np.sin(np.deg2rad(10.0)), np.sin(np.deg2rad(30.0))
+_X, _Y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+# The second axis a joint keeps from its parent: one that stays perpendicular to its bone as the limb
+# bends (the hinge axes): x on the legs, spine and head; y along the arms (bones along x); z at the
+# wrists, whose largest motion (flexion, palm down in the rest pose) turns the hand about z.
+_SECONDARY = {j: (_Y if any(k in n for k in ("collar", "shoulder", "elbow")) else
+                  np.array([0.0, 0.0, 1.0]) if "wrist" in n else _X)
+              for j, n in enumerate(smpl.JOINT_NAMES)}
 
 
 @dataclass(frozen=True)
@@ -85,8 +96,26 @@ def _two_vector_rotation(p_rest, s_rest, p_target, s_target) -> np.ndarray:
     return _basis(p_target, s_target) @ np.swapaxes(_basis(p_rest, s_rest), -1, -2)
 
 
-def _most_perpendicular_axis(v: np.ndarray) -> np.ndarray:
-    return np.eye(3)[int(np.argmin(np.abs(_unit(v))))]
+def _orient_normals(normal: np.ndarray, ref: np.ndarray, trust_ref: float) -> np.ndarray:
+    """Flip limb-plane normals ``(T, 3)`` so the hinge axis does not jump by 180 degrees.
+
+    A normal takes the sign of ``ref`` where their cosine is clearly away from zero (``>= trust_ref``),
+    else the sign that keeps it closest to the last bent frame's normal. Straight frames (the normal
+    is noise there, and the hinge hint has no weight) are left alone. A short loop over frames: the
+    sign is a sequential decision.
+    """
+    out = normal.copy()
+    size = np.linalg.norm(normal, axis=-1)
+    cos = np.sum(normal * ref, axis=-1) / np.maximum(size * np.linalg.norm(ref, axis=-1), 1e-12)
+    last = None
+    for t in np.flatnonzero(size >= _BEND_START):
+        if last is None or abs(cos[t]) >= trust_ref:
+            sign = -1.0 if cos[t] < 0 else 1.0
+        else:
+            sign = -1.0 if np.dot(normal[t], last) < 0 else 1.0
+        out[t] *= sign
+        last = out[t]
+    return out
 
 
 def bones_smpl_frame(offsets: np.ndarray) -> np.ndarray:
@@ -130,10 +159,15 @@ def analytic_rotations(targets: np.ndarray, bones: np.ndarray) -> np.ndarray:
         elif k in _HINGES:
             h, g, axis = _HINGES[k]
             normal = np.cross(_unit(aim), _unit(targets[:, g] - targets[:, h]))
-            w = np.clip(np.linalg.norm(normal, axis=-1, keepdims=True) / _BEND_FULL, 0.0, 1.0)
-            s_rest, s_target = axis, w * _unit(normal) + (1 - w) * (parent_rot @ axis)
+            inherited = parent_rot @ axis
+            # knees bend about the pelvis's left-right axis, never against it; an elbow's reference
+            # (the collar's frame) is weak, so its sign mostly follows the previous frames
+            normal = _orient_normals(normal, inherited, trust_ref=0.3 if axis[0] != 0 else 0.9)
+            bend = np.linalg.norm(normal, axis=-1, keepdims=True)
+            w = np.clip((bend - _BEND_START) / (_BEND_FULL - _BEND_START), 0.0, 1.0)
+            s_rest, s_target = axis, w * _unit(normal) + (1 - w) * inherited
         else:
-            s_rest = _most_perpendicular_axis(bones[c])
+            s_rest = _SECONDARY[k]
             s_target = parent_rot @ s_rest
         glob[:, k] = _two_vector_rotation(bones[c], s_rest, aim, s_target)
     return glob
@@ -181,11 +215,22 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
     def cost(p):
         return np.sum((sw * np.linalg.norm(targets - p, axis=-1)) ** 2, axis=1)
 
+    leaves = [k for k in range(1, NJ) if k not in PARENTS]
+    leaf_parents = PARENTS[leaves]
+    rel = targets[:, leaves] - targets[:, leaf_parents]
+
+    def aim_leaves(p):  # end-joint targets follow the fitted parent
+        targets[:, leaves] = p[:, leaf_parents] + rel
+
+    targets = targets.copy()
+    aim_leaves(pos)
     err = cost(pos)
     lam = np.full(T, damping)
     done = 0
     for done in range(1, iterations + 1):  # noqa: B007 (reported)
         J = _jacobian(pos) * np.repeat(sw, 3, axis=1)[:, :, None]
+        aim_leaves(pos)
+        err = cost(pos)
         r = ((targets - pos) * sw[..., None]).reshape(T, -1)
         JtJ = np.swapaxes(J, 1, 2) @ J
         g = np.einsum("tki,tk->ti", J, r)
