@@ -48,7 +48,7 @@ def register(app: typer.Typer) -> None:
                                     backend_kwargs=kwargs)
             fit = run.fit
             fit.clip.save(out)
-            rep = build_report(fit, run.wall_s, run.pose_s or None)
+            rep = build_report(fit, run.wall_s, run.pose_s or None, run.reused_landmarks)
             console.print(f"wrote {out}: {rep['frames']} frames at {rep['fps']:.2f} fps, detected "
                           f"{100 * rep['detected_frac']:.1f}%, {rep['fps_processed']:.1f} frames/s"
                           f"{' (landmarks reused)' if run.reused_landmarks else ''}", highlight=False)

@@ -205,6 +205,7 @@ def save_landmarks(track: LandmarkTrack, path: str | os.PathLike) -> Path:
         np.savez(tmp, **{k: getattr(track, k) for k in _TRACK_KEYS}, fps=track.fps,
                  image_size=np.asarray(track.image_size), backend=np.asarray(track.backend),
                  landmark_names=np.asarray(LANDMARK_NAMES))
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

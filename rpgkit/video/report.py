@@ -43,8 +43,9 @@ def foot_metrics(fit: VideoFit) -> dict[str, float]:
     }
 
 
-def build_report(fit: VideoFit, wall_s: float, pose_s: float | None = None) -> dict:
-    """All figures; ``wall_s`` is the whole run (decode, pose, fit), ``pose_s`` the pose model alone."""
+def build_report(fit: VideoFit, wall_s: float, pose_s: float | None = None, landmarks_reused: bool = False) -> dict:
+    """All figures; ``wall_s`` is the whole run (decode, pose, fit), ``pose_s`` the pose model alone.
+    With ``landmarks_reused`` (a landmark cache was read) ``fps_processed`` covers the fitting only."""
     clip, tr = fit.clip, fit.track
     acc = np.linalg.norm(finite_difference(clip.joints, clip.fps, order=2), axis=-1)
     reproj = reprojection_errors(fit)
@@ -69,6 +70,7 @@ def build_report(fit: VideoFit, wall_s: float, pose_s: float | None = None) -> d
         "fps": float(clip.fps),
         "image_size": list(tr.image_size),
         "backend": tr.backend,
+        "landmarks_reused": bool(landmarks_reused),
     }
     if pose_s is not None and pose_s > 0:
         report["fps_pose_model"] = float(clip.num_frames / pose_s)
@@ -90,6 +92,7 @@ def write_report(report: dict, path: str | os.PathLike) -> Path:
         with os.fdopen(fd, "w") as f:
             json.dump(report, f, indent=2)
             f.write("\n")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
