@@ -19,6 +19,8 @@ def register(app: typer.Typer) -> None:
                                      "manifest {skills: [{name, motion}]}."),
         table: str = typer.Option("tracking", help="tracking (Table I), success (II), smoothness (III) or all."),
         n: int = typer.Option(20, help="Transition trials per skill pair."),
+        switch_window: tuple[float, float] = typer.Option((0.2, 0.8), help="Switch times are uniform in this "
+                                                          "part of skill a's clip (fractions)."),
         seed: int = typer.Option(0, help="Seed of the random switch times (and observation noise)."),
         sim_dt: float = typer.Option(0.001, help="Physics step [s]."),
         obs_noise: float = typer.Option(0.0, help="Observation noise level (1 = HumanoidVerse training noise)."),
@@ -45,7 +47,7 @@ def register(app: typer.Typer) -> None:
                 result = run_eval(
                     methods=method, motions=motions, table=table, n=n, seed=seed, sim_dt=sim_dt,
                     obs_noise=obs_noise, control_delay=delay, friction=friction, init=init, json_out=json_out,
-                    md_out=md_out, video=video, plots=plots, resume=resume,
+                    md_out=md_out, video=video, plots=plots, resume=resume, switch_window=switch_window,
                     progress=lambda msg: bar.update(task, description=msg),
                 )
             for t in result.tables:

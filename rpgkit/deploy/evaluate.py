@@ -173,6 +173,7 @@ class Evaluation:
     success: dict
     smoothness: dict
     rollouts: dict  # (method, kind, a, b, trial) -> Rollout, kept for plots and videos
+    switch_window: tuple[float, float] = (0.2, 0.8)
 
     def to_json(self) -> dict:
         out: dict = {}
@@ -184,6 +185,7 @@ class Evaluation:
         if self.smoothness:
             out["smoothness"] = self.smoothness
         out.update(n=self.n, seed=self.seed, sim_dt=self.config.sim_dt, skills=self.skills,
+                   switch_window=list(self.switch_window),
                    units={k: metrics.UNITS[k] for k in (*metrics.TRACKING_KEYS, *metrics.BODY_KEYS, "E_maccj")},
                    config={"obs_noise": self.config.obs_noise, "control_delay": self.config.control_delay,
                            "friction": self.config.friction, "init": self.config.init})
@@ -321,7 +323,7 @@ def evaluate(
                     smooth[m.name][name_a][name_b] = float(np.mean(vals)) if vals else float("nan")
     return Evaluation(names, config, n, seed, tracking, body,
                       success if "success" in tables else {}, smooth if "smoothness" in tables else {},
-                      rollouts)
+                      rollouts, tuple(switch_window))
 
 
 @dataclass
@@ -350,6 +352,7 @@ def run_eval(
     plots: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
     resume: bool = False,
+    switch_window: tuple[float, float] = (0.2, 0.8),
 ) -> EvalRun:
     """The whole ``rpgkit eval`` command: parse specs, run the experiments, render and write outputs.
 
@@ -363,6 +366,9 @@ def run_eval(
         raise RpgkitError(f"unknown table {table!r}; valid tables: {list(valid)}")
     if n < 1:
         raise RpgkitError(f"--n must be >= 1, got {n}")
+    lo, hi = switch_window
+    if not 0.0 <= lo < hi <= 1.0:
+        raise RpgkitError(f"--switch-window must be two fractions 0 <= lo < hi <= 1 of skill a's clip, got {lo}, {hi}")
     names = tables_mod.TABLE_NAMES if table == "all" else (table,)
     skills = load_skills(motions)
     motions = [dataclasses.replace(load_reference(s.path), skill=s.name) for s in skills]
@@ -379,7 +385,7 @@ def run_eval(
     cache_path = Path(json_out).with_suffix(".partial.json") if json_out is not None else None
     if cache_path is not None and not resume:
         cache_path.unlink(missing_ok=True)
-    ev = evaluate(parsed, skills, names, config, n=n, seed=seed, progress=progress,
+    ev = evaluate(parsed, skills, names, config, n=n, seed=seed, progress=progress, switch_window=(lo, hi),
                   recorder_factory=recorder.recorder if recorder is not None and "tracking" in names else None,
                   cache_path=cache_path)
     result = ev.to_json()
