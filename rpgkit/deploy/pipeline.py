@@ -216,9 +216,9 @@ class ControlPipeline:
         self._blend_from: PipelineStep | None = None
         self._blend_start = 0.0
         self._blend_time = 0.0
-        self._last_cmd_skill: str | None = None
         if clear_events or not hasattr(self, "events"):
             self.events: list[SwitchEvent] = []
+            self._last_cmd_skill: str | None = None  # kept across a fall reset: no new command edge
         self.locomotion.reset()
 
     # -- helpers ---------------------------------------------------------------------------------
