@@ -18,11 +18,17 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
+# On a shared machine (load above the core count) busy-waiting OpenMP threads fight the other jobs
+# and a 2-thread run gets slower than a 1-thread one; passive waiting keeps the figure meaningful.
+# It must be set before torch is imported.
+if os.getloadavg()[0] > (os.cpu_count() or 1):
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from rpgkit.motionlib import MotionLib, RobotMotion
-from rpgkit.robot import g1
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from rpgkit.motionlib import MotionLib, RobotMotion  # noqa: E402
+from rpgkit.robot import g1  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -130,7 +136,8 @@ def main() -> None:
 
     print(f"motions: {what}; {lib.num_motions} motions, {int(lib.num_frames.sum())} frames, load {load_s:.2f} s")
     print(f"torch threads: {torch.get_num_threads()}, device: cpu, dtype: {lib.dtype}, slerp series order "
-          f"{lib._slerp_order}; load average {load:.1f} on {os.cpu_count()} cores")
+          f"{lib._slerp_order}; load average {load:.1f} on {os.cpu_count()} cores; "
+          f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'default')}")
     print(f"MotionLib   {args.envs} envs, current + 2 future frames: {rate / 1e6:.2f} M env-queries/s wall "
           f"(median of {args.repeats}; {args.envs / rate * 1e3:.2f} ms per step), {cpu_rate / 1e6:.2f} M per CPU-s")
     print(f"MotionLib   {args.envs} envs, query_future(steps=(1, 2)) only: {rate_f / 1e6:.2f} M env-queries/s wall")
@@ -145,7 +152,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
         "motions": what, "envs": args.envs, "threads": torch.get_num_threads(),
-        "load_average": load, "slerp_series_order": lib._slerp_order,
+        "load_average": load, "cores": os.cpu_count(), "slerp_series_order": lib._slerp_order,
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
         "env_queries_per_s_median": rate, "env_queries_per_s_all": rates,
         "env_queries_per_cpu_s_median": cpu_rate, "baseline_env_queries_per_cpu_s_median": cpu_base,
         "future_only_env_queries_per_s_median": rate_f,

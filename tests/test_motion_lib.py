@@ -292,3 +292,24 @@ def test_time_jump_deterministic_by_seed():
     assert torch.equal(a, b)
     with pytest.raises(RpgkitError, match="K"):
         time_jump(5, 0.1, 0)
+
+
+def test_real_clips_on_both_variants(rpgkit_data, tmp_path):
+    from rpgkit.motionlib import export_motion, import_motion
+
+    hooks = import_motion(rpgkit_data / "pbhc" / "Hooks_punch.pkl")
+    export_motion(hooks, tmp_path / "hooks.csv")  # 29-DOF LAFAN-style csv, wrists at 0
+    lib23 = MotionLib.load([rpgkit_data / "pbhc" / "Hooks_punch.pkl", tmp_path / "hooks.csv"])
+    assert lib23.num_joints == 23 and lib23.skills == ["Hooks_punch", "hooks"]
+    t = torch.linspace(0, 5.8, 50)
+    a = lib23.query(torch.zeros(50, dtype=torch.long), t)
+    b = lib23.query(torch.ones(50, dtype=torch.long), t)
+    assert torch.allclose(a.body_pos, b.body_pos, atol=1e-5)
+    assert a.contact[0].tolist() == [0.5, 0.5]  # the pkl's own contact_mask (PBHC pads with 0.5)
+    assert set(b.contact.unique().tolist()) <= {0.0, 1.0}  # the csv has none: derived from the feet
+    lib29 = MotionLib.load(rpgkit_data / "pbhc" / "Hooks_punch.pkl", robot="g1_29dof")
+    c = lib29.query(torch.zeros(50, dtype=torch.long), t)
+    assert c.joint_pos.shape == (50, 29)
+    # the locked wrists do not move the tracked points (hands sit on the elbow frames)
+    assert torch.allclose(c.body_pos, a.body_pos, atol=1e-5)
+    assert lib23.lengths[0].item() == pytest.approx(174 / 30)
