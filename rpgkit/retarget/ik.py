@@ -168,7 +168,10 @@ class G1FrameIK:
         wr = np.sqrt([cfg.w_pelvis_rot, cfg.w_torso_rot])
         rot_targets = (pelvis_rot, torso_rot)
         K = len(self.kp_body)
-        for _ in range(iters):
+        extra = 0
+        it = 0
+        while it < iters + extra:
+            it += 1
             self._forward()
             d = self.data
             xmat = d.xmat[self.kp_body].reshape(-1, 3, 3)
@@ -218,6 +221,18 @@ class G1FrameIK:
                 dq = self._qp(H, g, lo, hi, C, clo, q, dq)
             mujoco.mj_integratePos(m, self.qpos, dq, 1.0)
             self.iterations += 1
-            if np.abs(dq).max() < cfg.tol:
+            if it == iters + extra and extra < 2 and self._violated():
+                extra += 1  # a linearized constraint was overshot: one more step from the new point
+            elif np.abs(dq).max() < cfg.tol:
                 break
         return self.qpos.copy()
+
+    def _violated(self) -> bool:
+        """True when the current pose breaks a hard constraint (capsules or soles into each other/floor)."""
+        self._forward()
+        d = self.data
+        if (d.geom_xpos[self.sole_geoms, 2] - self.sole_radius).min() < -2e-3:
+            return True
+        mujoco.mj_collision(self.model, d)
+        n = d.ncon
+        return bool(n) and bool((np.asarray(d.contact.dist[:n]) < -1e-3).any())
