@@ -104,7 +104,7 @@ def register(app: typer.Typer) -> None:
         fps: float = typer.Option(None, help="Output frame rate (default: the motion's)."),
         azimuth: float = typer.Option(135.0, help="Camera azimuth [deg]."),
         distance: float = typer.Option(3.0, help="Camera distance [m]."),
-        shadows: bool = typer.Option(True, help="Shadows and reflections (slow with software GL)."),
+        shadows: bool = typer.Option(False, help="Shadows and reflections (about 3x slower with software GL)."),
     ) -> None:
         """Kinematic playback on the G1 model (MuJoCo offscreen; MUJOCO_GL=egl), tracking camera.
 

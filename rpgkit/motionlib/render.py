@@ -30,7 +30,8 @@ class RenderConfig:
             the robot's left side when it faces +x; 180 looks at its front).
         fps: output frame rate [Hz]; None = the motion's own (frames are resampled by time).
         track: follow the pelvis (tracking camera) rather than a fixed camera.
-        shadows: shadows and floor reflection (about 3x slower with software GL, e.g. llvmpipe).
+        shadows: shadows and floor reflection (off by default: about 3x slower with software GL such
+            as llvmpipe, which headless CI machines use).
     """
 
     width: int = 640
@@ -40,7 +41,7 @@ class RenderConfig:
     elevation: float = -15.0
     fps: float | None = None
     track: bool = True
-    shadows: bool = True
+    shadows: bool = False
 
 
 def _frames_at(motion: RobotMotion, fps: float) -> np.ndarray:
