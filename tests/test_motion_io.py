@@ -148,6 +148,9 @@ def test_mjlab_bodies_match_our_fk(hooks, tmp_path):
     a = ours.body_pos_w[:, [ours.body_names.index(n) for n in names]]
     b = m.meta["file_body_pos_w"][:, [MJLAB_BODY_NAMES.index(n) for n in names]]
     assert np.abs(a - b).max() < 1e-6
+    # mjlab's own files carry no names: bodies are inferred from the joint order
+    np.savez(tmp_path / "bare.npz", **{k: v for k, v in z.items() if not k.endswith("_names")})
+    assert read_mjlab_npz(tmp_path / "bare.npz").meta["file_body_names"] == MJLAB_BODY_NAMES
 
 
 def test_mjlab_isaaclab_joint_order(hooks, tmp_path):

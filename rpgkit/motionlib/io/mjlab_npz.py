@@ -32,8 +32,11 @@ from rpgkit.robot import g1
 JOINT_ORDERS = ("mujoco", "isaaclab")
 # mjlab's body order for the 29-DOF G1: pelvis, then the child link of each joint in URDF order
 # (the waist pitch joint moves the torso).
-MJLAB_BODY_NAMES: tuple[str, ...] = ("pelvis", *(
-    "torso_link" if n == "waist_pitch_joint" else n.replace("_joint", "_link") for n in g1.JOINT_NAMES_29))
+def _child_link(joint: str) -> str:
+    return "torso_link" if joint == "waist_pitch_joint" else joint.replace("_joint", "_link")
+
+
+MJLAB_BODY_NAMES: tuple[str, ...] = ("pelvis", *map(_child_link, g1.JOINT_NAMES_29))
 
 
 def isaaclab_joint_names(variant: str) -> tuple[str, ...]:
@@ -94,8 +97,9 @@ def read_mjlab_npz(path: str | os.PathLike, joint_order: str = "mujoco") -> Robo
     unknown = [n for n in joint_names if n not in g1.JOINT_NAMES_29]
     if unknown:
         raise MotionFormatError(path, "joint_names", f"unknown joints {unknown}; valid: {list(g1.JOINT_NAMES_29)}")
-    if body_names is None:
-        body_names = MJLAB_BODY_NAMES[:B] if B <= len(MJLAB_BODY_NAMES) else tuple(f"body_{i}" for i in range(B))
+    if body_names is None:  # bodies follow the joints (pelvis, then each joint's child link)
+        order = ("pelvis", *map(_child_link, joint_names))
+        body_names = order if B == len(order) else tuple(f"body_{i}" for i in range(B))
     root = body_names.index("pelvis") if "pelvis" in body_names else 0
     fps = float(np.asarray(data["fps"]).reshape(-1)[0])
     motion = RobotMotion(
