@@ -120,9 +120,13 @@ def test_asap_expert_tracks_its_clip_without_falling(rpgkit_data, skill):
     assert abs(travel - ref_travel) < 0.5 * ref_travel + 0.05
 
 
-def test_unsorted_layout_makes_the_asap_expert_fall(rpgkit_data):
-    """Negative control: the check above can fail — the config-order layout (ASAP issue #23) falls."""
+@pytest.mark.parametrize("variant", ["config term order", "torso IMU"])
+def test_wrong_conventions_make_the_asap_expert_fall(rpgkit_data, variant):
+    """Negative controls: the check above can fail. The config-order layout (ASAP issue #23) and a
+    torso-mounted IMU as the base frame both make the kick expert fall."""
     onnx, clip_file = PAIRS["kick"]
     clip = ReferenceClip(load_reference(rpgkit_data / "asap/g1" / clip_file))
-    policy = AsapTrackingPolicy(rpgkit_data / "asap/policies" / onnx, AsapObsConventions(sorted_terms=False))
-    assert Sim2SimRunner([clip]).run(policy).fell
+    conv = AsapObsConventions(sorted_terms=False) if variant == "config term order" else AsapObsConventions()
+    cfg = Sim2SimConfig(imu_body="torso_link") if variant == "torso IMU" else Sim2SimConfig()
+    policy = AsapTrackingPolicy(rpgkit_data / "asap/policies" / onnx, conv)
+    assert Sim2SimRunner([clip], cfg).run(policy).fell

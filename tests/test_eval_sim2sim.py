@@ -74,6 +74,8 @@ def test_runner_closes_its_own_pd_loop_with_effort_clipping(clips):
     limit = runner.robot.effort_limit
     assert np.all(np.abs(r.torque) <= limit + 1e-9)
     assert r.num_steps == round(clips[1].duration / 0.02) + 1  # kept going after the fall
+    with pytest.raises(RpgkitError, match="valid IMU body names.*torso_link"):
+        Sim2SimRunner(clips, Sim2SimConfig(imu_body="chest"))
     with pytest.raises(RpgkitError, match="multiple of sim_dt"):
         Sim2SimRunner(clips, Sim2SimConfig(sim_dt=0.003)).run(ZeroActionPolicy())
 

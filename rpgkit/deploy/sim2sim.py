@@ -46,6 +46,9 @@ class Sim2SimConfig:
         fall_tilt: fall when the horizontal part of the projected gravity exceeds this (0.8 ~ 53 deg tilt).
         fall_height: fall when the pelvis is lower than this [m].
         seed: seed of the observation noise.
+        imu_body: body whose orientation and angular velocity the policy sees as ``root_quat``,
+            ``projected_gravity`` and ``root_ang_vel_b`` (``pelvis``, as in training; ``torso_link``
+            mimics a policy fed from the torso IMU).
     """
 
     sim_dt: float = 0.001
@@ -57,6 +60,7 @@ class Sim2SimConfig:
     fall_tilt: float = 0.8
     fall_height: float = 0.35
     seed: int = 0
+    imu_body: str = "pelvis"
 
     def __post_init__(self) -> None:
         if self.init not in INIT_MODES:
@@ -149,6 +153,11 @@ class Sim2SimRunner:
             self.model.geom_friction[g, 0] = config.friction
         self.data = mujoco.MjData(self.model)
         self._rng = np.random.default_rng(config.seed)
+        self._imu_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, config.imu_body)
+        if self._imu_body < 0:
+            from rpgkit.errors import UnknownNameError
+
+            raise UnknownNameError("IMU body name", config.imu_body, self.robot.body_names)
         self._foot_site_z = None
 
     # -- state ------------------------------------------------------------------------------------
@@ -177,10 +186,16 @@ class Sim2SimRunner:
                  segment: int) -> PolicyInput:
         d, idx = self.data, self.idx
         quat = d.qpos[3:7].copy()
+        ang_vel_b = d.qvel[3:6].copy()
+        if self.config.imu_body != "pelvis":
+            quat = d.xquat[self._imu_body].copy()
+            vel = np.empty(6)
+            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._imu_body, vel, 1)
+            ang_vel_b = vel[:3]
         meas = {
             "joint_pos": d.qpos[idx.qpos].copy(),
             "joint_vel": d.qvel[idx.qvel].copy(),
-            "root_ang_vel_b": d.qvel[3:6].copy(),
+            "root_ang_vel_b": ang_vel_b,
             "projected_gravity": _quat_rotate_inverse(quat, np.array([0.0, 0.0, -1.0])),
         }
         if self.config.obs_noise > 0:
