@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import multiprocessing as mp
 import statistics
 import time
@@ -126,7 +127,10 @@ def main() -> None:
               f"threadpool {r['threadpool']:8.0f} ({r['threadpool_ratio']:.0%})")
     out = REPO / "benchmarks/results/sim_throughput.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"worlds": args.worlds, "decimation": 4, "results": results}, indent=2))
+    load = os.getloadavg()[0]
+    print(f"1-min load average {load:.1f} on {os.cpu_count()} cores (figures are only comparable on an idle machine)")
+    out.write_text(json.dumps({"worlds": args.worlds, "decimation": 4, "load_average": load,
+                               "cpu_count": os.cpu_count(), "results": results}, indent=2))
 
 
 if __name__ == "__main__":
