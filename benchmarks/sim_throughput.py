@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import multiprocessing as mp
+import os
 import statistics
 import time
 from concurrent.futures import ThreadPoolExecutor
