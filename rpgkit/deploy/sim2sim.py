@@ -241,6 +241,7 @@ class Sim2SimRunner:
         end_time = (schedule.switch_times[-1] if schedule.switch_times else 0.0) + self.clips[last].duration
         n_steps = int(np.floor(end_time / ctrl.control_dt + 1e-9)) + 1
         effort = self.robot.effort_limit
+        qpos_i, qvel_i, act_i = (_as_slice(a) for a in (idx.qpos, idx.qvel, idx.actuator))
         self._reset(self.clips[schedule.skills[0]])
         policy.reset()
         rec: dict[str, list] = collections.defaultdict(list)
@@ -264,12 +265,12 @@ class Sim2SimRunner:
             if step == n_steps - 1:
                 break
             tau_sum = np.zeros(len(target))
+            kp, kd = ctrl.kp, ctrl.kd
             for _ in range(substeps):
                 while pending and pending[0][0] <= step_count:
                     target = pending.popleft()[1]
-                q, qd = d.qpos[idx.qpos], d.qvel[idx.qvel]
-                tau = np.clip(ctrl.kp * (target - q) - ctrl.kd * qd, -effort, effort)
-                d.ctrl[idx.actuator] = tau
+                tau = np.clip(kp * (target - d.qpos[qpos_i]) - kd * d.qvel[qvel_i], -effort, effort)
+                d.ctrl[act_i] = tau
                 mujoco.mj_step(m, d)
                 tau_sum += tau
                 step_count += 1
@@ -312,6 +313,13 @@ class Sim2SimRunner:
         rec["ref_root_ang_vel_w"].append(ref.root_ang_vel_w)
         rec["ref_body_pos_w"].append(ref.body_pos_w)
         rec["ref_time"].append(ref.time)
+
+
+def _as_slice(index: np.ndarray):
+    """A contiguous index array as a slice (a view, no copy, on the per-physics-step path)."""
+    if index.size and np.all(np.diff(index) == 1):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
 
 
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
