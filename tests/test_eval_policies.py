@@ -114,3 +114,4 @@ def test_gate_weights_are_recorded_and_plotted(tmp_path):
     paths = write_plots(ev, tmp_path)
     assert [p.name for p in paths] == ["transition_gate_stand_to_jump.png", "gating_gate_stand_to_jump.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)
+    assert [p.name for p in write_plots(ev, tmp_path / "g", tracking=False)] == ["gating_gate_stand_to_jump.png"]

@@ -399,13 +399,18 @@ def run_eval(
         written.append(p)
     if plots is not None:
         written += write_plots(ev, plots)
+    elif any("gate_weights" in r.arrays for r in ev.rollouts.values()):
+        # A gate was evaluated: its weight plots are always written (next to the JSON/Markdown).
+        anchor = Path(json_out or md_out or "eval")
+        written += write_plots(ev, anchor.with_name(f"{anchor.stem}_gating"), tracking=False)
     return EvalRun(ev, [tables_mod.rich_table(result, t) for t in tables_mod.available_tables(result, names)],
                    written)
 
 
-def write_plots(ev: Evaluation, folder: str | Path) -> list[Path]:
+def write_plots(ev: Evaluation, folder: str | Path, tracking: bool = True) -> list[Path]:
     """Joint-tracking plots (each tracking rollout and the first trial of each transition, with the
-    switch marked) and a gating-weight plot for every rollout that has gate weights."""
+    switch marked; skipped with ``tracking=False``) and a gating-weight plot for every rollout that
+    has gate weights."""
     from rpgkit.deploy.plots import plot_gating, plot_tracking
     from rpgkit.robot import g1
 
@@ -417,8 +422,9 @@ def write_plots(ev: Evaluation, folder: str | Path) -> list[Path]:
         label = f"{method}: {a}"
         if kind != "tracking":
             label += f" -> {b} at {r.schedule.switch_times[0]:.2f} s"
-        out.append(plot_tracking(r, folder / f"{kind}_{stem}.png", g1.joint_names(ev.config.variant),
-                                 title=label + (" (fell)" if r.fell else "")))
+        if tracking:
+            out.append(plot_tracking(r, folder / f"{kind}_{stem}.png", g1.joint_names(ev.config.variant),
+                                     title=label + (" (fell)" if r.fell else "")))
         if "gate_weights" in r.arrays:
             out.append(plot_gating(r, folder / f"gating_{stem}.png", tuple(ev.skills),
                                    title=f"{method}: {a} -> {b}"))
