@@ -6,9 +6,10 @@ differs. The baseline is GMR's recipe on mink 1.3.0: one ``FrameTask`` per keypo
 torso orientation), a ``PostureTask``, ``ConfigurationLimit`` + ``VelocityLimit``, DAQP, LM damping 0.5,
 ``solve_ik`` + ``integrate_inplace`` repeated per frame while the task error drops by more than 0.001
 (at most 10 times), warm-started from the previous frame. The figure is frames/s, wall clock and (in
-brackets) per CPU-second of this process, median of ``--repeats`` runs; rpgkit's includes target
-building, FK of the 27 bodies and the quality report, the baseline's only its IK. Ratios are against
-the baseline in the same run, so machine load largely cancels out.
+brackets) per CPU-second of this process (robust to other jobs on a shared machine), median of
+``--repeats`` runs; rpgkit's covers target building (smoothing, scaling, contacts) + IK, the
+baseline's only its IK; the last column adds rpgkit's FK of the 27 bodies and the quality report.
+Ratios use CPU time and the baseline of the same run.
 
 Usage::
 
@@ -102,27 +103,36 @@ def main() -> None:
         tg, _ = prepare_targets(clip, cfg, g1p)
         runs = {"rpgkit": lambda c=clip: retarget_clip(c, cfg),
                 "rpgkit_iters2": lambda c=clip: retarget_clip(c, cfg.override(iters=2)),
-                "mink_gmr_recipe": lambda c=clip, tg=tg: base.run(tg, c.fps)}
+                "mink_gmr_recipe": lambda c=clip, tg=tg: base.run(tg, c.fps)}  # IK only
         wall = {k: [] for k in runs}
         cpu = {k: [] for k in runs}
+        end_to_end = []
         for _ in range(args.repeats):
             for k, fn in runs.items():
                 t0, c0 = time.perf_counter(), time.process_time()
-                fn()  # rpgkit: targets + IK + FK bodies + report; the baseline: IK only
-                wall[k].append(T / (time.perf_counter() - t0))
-                cpu[k].append(T / (time.process_time() - c0))
+                res = fn()
+                c1 = time.process_time()
+                if k.startswith("rpgkit"):  # targets + IK, as timed inside retarget_clip
+                    wall[k].append(T / res.seconds)
+                    cpu[k].append(T / res.cpu_seconds)
+                    if k == "rpgkit":  # ... and everything: + FK of the 27 bodies + quality report
+                        end_to_end.append(T / (c1 - c0))
+                else:
+                    wall[k].append(T / (time.perf_counter() - t0))
+                    cpu[k].append(T / (c1 - c0))
         rows[label] = {"frames": T, **{f"{k}_fps": statistics.median(v) for k, v in wall.items()},
-                       **{f"{k}_cpu_fps": statistics.median(v) for k, v in cpu.items()}}
+                       **{f"{k}_cpu_fps": statistics.median(v) for k, v in cpu.items()},
+                       "rpgkit_end_to_end_cpu_fps": statistics.median(end_to_end)}
     table = Table(title=f"retarget speed, single process, median of {args.repeats} (load average {load:.1f}, "
                         f"{os.cpu_count()} CPUs)")
     for col in ("input", "frames", "rpgkit fps (cpu)", "rpgkit iters=2 fps (cpu)", "mink GMR recipe fps (cpu)",
-                "ratio rpgkit/mink"):
+                "ratio rpgkit/mink (cpu)", "rpgkit end-to-end cpu fps"):
         table.add_column(col, justify="left" if col == "input" else "right")
     for label, r in rows.items():
-        r["ratio_vs_mink"] = r["rpgkit_fps"] / r["mink_gmr_recipe_fps"]
+        r["ratio_vs_mink"] = r["rpgkit_cpu_fps"] / r["mink_gmr_recipe_cpu_fps"]
         cell = lambda k, r=r: f"{r[k + '_fps']:.0f} ({r[k + '_cpu_fps']:.0f})"  # noqa: E731
         table.add_row(label, str(r["frames"]), cell("rpgkit"), cell("rpgkit_iters2"), cell("mink_gmr_recipe"),
-                      f"{r['ratio_vs_mink']:.1f}x")
+                      f"{r['ratio_vs_mink']:.1f}x", f"{r['rpgkit_end_to_end_cpu_fps']:.0f}")
     Console(width=160).print(table)
     out = REPO / "benchmarks/results/retarget_speed.json"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -73,6 +73,11 @@ class G1FrameIK:
         self.q_default = self.robot.default_joint_pos.copy()
         self.floor_geom = m.geom("floor").id
         self.qpos = np.zeros(m.nq)
+        self._fresh = False  # data holds kinematics + contacts of self.qpos
+        self._diag = np.full(m.nv, cfg.damping)
+        self._diag[self.dof_idx] += cfg.w_posture
+        self._lo_base = np.full(m.nv, -_BIG)
+        self._hi_base = np.full(m.nv, _BIG)
         self.root_body = int(m.body_rootid[self.pelvis_body])
         # ancestor_dofs[b, i]: dof i moves body b (i belongs to b or one of its ancestors).
         self.ancestor_dofs = np.zeros((m.nbody, m.nv))
@@ -91,6 +96,7 @@ class G1FrameIK:
         self.qpos[:3] = root_pos
         mujoco.mju_mat2Quat(self.qpos[3:7], np.ascontiguousarray(root_rot).reshape(-1))
         self.qpos[self.qpos_idx] = np.clip(self.q_default, self.lower, self.upper)
+        self._fresh = False
 
     def _forward(self) -> None:
         d = self.data
@@ -114,8 +120,7 @@ class G1FrameIK:
     def _contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Capsule contact pairs within the margin: (points (n,3), body pairs (n,2), normals, dmin - dist)."""
         m, d = self.model, self.data
-        mujoco.mj_collision(m, d)
-        n = d.ncon
+        n = d.ncon  # mj_collision was run on the current qpos by the caller
         if n == 0:
             z = np.zeros((0, 3))
             return z, np.zeros((0, 2), dtype=int), z, np.zeros(0)
@@ -172,7 +177,10 @@ class G1FrameIK:
         it = 0
         while it < iters + extra:
             it += 1
-            self._forward()
+            if not self._fresh:  # _violated() may have left kinematics and contacts of this qpos
+                self._forward()
+                mujoco.mj_collision(m, self.data)
+            self._fresh = False
             d = self.data
             xmat = d.xmat[self.kp_body].reshape(-1, 3, 3)
             p = d.xpos[self.kp_body] + np.einsum("kij,kj->ki", xmat, self.kp_off)
@@ -202,12 +210,11 @@ class G1FrameIK:
             e = np.concatenate(errs)
             H = A.T @ A
             g = A.T @ e
-            H[np.diag_indices(nv)] += cfg.damping
+            H.flat[:: nv + 1] += self._diag  # damping on all dofs + posture on the joints
             q = self.qpos[self.qpos_idx]
-            H[jd, jd] += cfg.w_posture
             g[jd] += cfg.w_posture * (self.q_default - q)
-            lo = np.full(nv, -_BIG)
-            hi = np.full(nv, _BIG)
+            lo = self._lo_base.copy()
+            hi = self._hi_base.copy()
             lo[jd] = np.minimum(self.lower - q, 0.0)
             hi[jd] = np.maximum(self.upper - q, 0.0)
             if q_prev is not None:
@@ -231,8 +238,9 @@ class G1FrameIK:
         """True when the current pose breaks a hard constraint (capsules or soles into each other/floor)."""
         self._forward()
         d = self.data
+        mujoco.mj_collision(self.model, d)
+        self._fresh = True  # the next iteration (this frame or the next) starts from this very qpos
         if (d.geom_xpos[self.sole_geoms, 2] - self.sole_radius).min() < -2e-3:
             return True
-        mujoco.mj_collision(self.model, d)
         n = d.ncon
         return bool(n) and bool((np.asarray(d.contact.dist[:n]) < -1e-3).any())

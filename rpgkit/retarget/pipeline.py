@@ -26,6 +26,7 @@ class RetargetResult:
     human_contact: np.ndarray  # (T, 2) bool
     seconds: float  # wall time of the IK (and target building)
     report: dict
+    cpu_seconds: float = 0.0  # CPU time of this process for the same work (robust to machine load)
 
 
 def smooth(joints: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
@@ -92,7 +93,7 @@ def retarget_clip(clip: HumanClip, cfg: RetargetConfig | None = None, skill: str
     from rpgkit.retarget.metrics import quality_report
 
     cfg = cfg or RetargetConfig()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ik = _solver(cfg)
     g1p = G1Proportions.of(ik.model)
     tg, contact = prepare_targets(clip, cfg, g1p)
@@ -108,7 +109,7 @@ def retarget_clip(clip: HumanClip, cfg: RetargetConfig | None = None, skill: str
         q_prev = qpos[t, ik.qpos_idx]
         if progress is not None and (t % 50 == 0 or t == T - 1):
             progress(t + 1, T)
-    seconds = time.perf_counter() - t0
+    seconds, cpu_seconds = time.perf_counter() - t0, time.process_time() - c0
     quat = qpos[:, 3:7] / np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True)
     motion = RobotMotion(
         fps=float(clip.fps), robot=cfg.robot, joint_names=ik.robot.joint_names,
@@ -117,7 +118,8 @@ def retarget_clip(clip: HumanClip, cfg: RetargetConfig | None = None, skill: str
         meta={"ik_iterations": ik.iterations, "qp_solves": ik.qp_solves, "root_scale": tg.root_scale},
     ).with_bodies()
     report = quality_report(motion, targets=tg, contact=contact, seconds=seconds)
-    return RetargetResult(motion=motion, targets=tg, human_contact=contact, seconds=seconds, report=report)
+    return RetargetResult(motion=motion, targets=tg, human_contact=contact, seconds=seconds, report=report,
+                          cpu_seconds=cpu_seconds)
 
 
 def skill_from_path(path: str | Path) -> str:
