@@ -65,7 +65,8 @@ def register(app: typer.Typer) -> None:
             table.add_row(j.name, f"{j.min:+.3f}", f"{j.max:+.3f}", f"{j.lower:+.3f}", f"{j.upper:+.3f}",
                           f"{bad}{j.violation_frames}", f"{bad}{j.max_excess:.3f}", f"{fast}{j.peak_speed:.2f}",
                           f"{j.velocity_limit:.0f}")
-        console.print(table)
+        if table.row_count:
+            console.print(table)
         v = s.violations
         peak = max(s.joints, key=lambda j: j.peak_speed)
         console.print(f"joint-limit violations: {len(v)} joints" + (f" ({', '.join(j.name for j in v)})" if v else ""))
