@@ -143,7 +143,7 @@ class MotionLib:
         self.joint_names: tuple[str, ...] = g1.joint_names(robot)
         self.body_names: tuple[str, ...] = g1.TRACKED_POINT_NAMES
         prepared = []
-        for m in motions:
+        for m in _progress(motions, "MotionLib: forward kinematics"):
             m = convert_variant(m, robot)
             m = replace(m, joint_pos=reorder_joints(m.joint_pos, m.joint_names, self.joint_names),
                         joint_names=self.joint_names)
@@ -332,6 +332,16 @@ class MotionLib:
                 f"{int(self.num_frames.sum())} frames, device={self.device})")
 
 
+def _progress(items: Sequence, what: str):
+    """Iterate with a rich progress bar on stderr when there is enough to wait for."""
+    if len(items) < 16:
+        return items
+    from rich.console import Console
+    from rich.progress import track
+
+    return track(items, description=what, console=Console(stderr=True), transient=True)
+
+
 def _collect(source, robot: str) -> list[RobotMotion]:
     """Expand a MotionLib source into motions (skills from manifest, key or file name)."""
     from rpgkit.motionlib.io import import_motions
@@ -344,7 +354,7 @@ def _collect(source, robot: str) -> list[RobotMotion]:
             files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MOTION_SUFFIXES and p.is_file())
             if not files:
                 raise MotionFormatError(path, None, f"folder has no motion files ({', '.join(MOTION_SUFFIXES)})")
-            return [m for f in files for m in import_motions(f)]
+            return [m for f in _progress(files, f"reading {path}") for m in import_motions(f)]
         if path.suffix.lower() in (".yaml", ".yml"):
             return _read_manifest(path)
         return import_motions(path)
