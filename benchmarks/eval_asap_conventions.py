@@ -52,6 +52,7 @@ VARIANTS: dict[str, tuple[dict, dict, tuple[str, str]]] = {
     "phase lead 2 steps": ({}, {"phase_lead_steps": 2}, ("asap", "asap")),
     "history includes current step": ({}, {"history_includes_current": True}, ("asap", "asap")),
     "ang vel in world frame": ({}, {"ang_vel_in_world": True}, ("asap", "asap")),
+    "torso IMU as base": ({"imu_body": "torso_link"}, {}, ("asap", "asap")),
     "init default pose": ({"init": "default"}, {}, ("asap", "asap")),
     "sim dt 5 ms": ({"sim_dt": 0.005}, {}, ("asap", "asap")),
     "pbhc gains": ({}, {}, ("pbhc", "asap")),
@@ -95,6 +96,28 @@ def open_loop_offsets(policy: AsapTrackingPolicy, clip: ReferenceClip) -> np.nda
     return np.mean(diffs, axis=0)
 
 
+def nose_down_deg(quat_wxyz: np.ndarray) -> float:
+    """Mean elevation of a body's x axis (forward) above the horizontal [deg]; negative = pitched down."""
+    from scipy.spatial.transform import Rotation
+
+    x = Rotation.from_quat(quat_wxyz[:, [1, 2, 3, 0]]).apply([1.0, 0.0, 0.0])
+    return float(np.degrees(np.arcsin(np.clip(x[:, 2], -1, 1))).mean())
+
+
+def pelvis_and_torso_pitch(r) -> dict:
+    """Forward pitch of pelvis and torso, robot vs reference, over a rollout [deg]."""
+    from rpgkit.robot.kinematics import forward_kinematics
+
+    robot = load_robot("g1_23dof")
+    it = robot.tracked_point_names.index("torso_link")
+    _, q_ref = forward_kinematics(robot, r.ref_root_pos, r.ref_root_quat, r.ref_joint_pos)
+    _, q_rob = forward_kinematics(robot, r.root_pos, r.root_quat, r.joint_pos)
+    return {"pelvis_ref": nose_down_deg(r.ref_root_quat), "pelvis_robot": nose_down_deg(r.root_quat),
+            "torso_ref": nose_down_deg(q_ref[:, it]), "torso_robot": nose_down_deg(q_rob[:, it]),
+            "pelvis_height_ref": float(r.ref_root_pos[:, 2].mean()),
+            "pelvis_height_robot": float(r.root_pos[:, 2].mean())}
+
+
 def main() -> int:
     console = Console(width=130)
     if not (DATA / "asap/policies").is_dir():
@@ -132,6 +155,7 @@ def main() -> int:
             "correlation": float(np.corrcoef(ol, cl)[0, 1]),
             "closed_loop_offset_explained": float(1 - np.linalg.norm(cl - ol) / np.linalg.norm(cl)),
         }
+        results[skill]["posture"] = pelvis_and_torso_pitch(r)
 
     lines = ["# ASAP experts in rpgkit sim2sim: one convention flipped at a time", "",
              f"sim dt 1 ms unless stated; PD loop in rpgkit; data {DATA}.", ""]
@@ -154,7 +178,12 @@ def main() -> int:
                f"correlation {o['correlation']:.2f}, share of the closed-loop offset explained "
                f"{o['closed_loop_offset_explained']:.2f}")
         console.print(msg)
-        lines += ["", msg, ""]
+        pz = res["posture"]
+        msg2 = (f"{skill}: forward pitch (x-axis elevation, deg) pelvis robot {pz['pelvis_robot']:.1f} vs reference "
+                f"{pz['pelvis_ref']:.1f}; torso robot {pz['torso_robot']:.1f} vs reference {pz['torso_ref']:.1f}; "
+                f"pelvis height robot {pz['pelvis_height_robot']:.3f} m vs reference {pz['pelvis_height_ref']:.3f} m")
+        console.print(msg2)
+        lines += ["", msg, "", msg2, ""]
     out = REPO / "benchmarks/results"
     atomic_write_text(out / "eval_asap_conventions.json", json.dumps(results, indent=2) + "\n")
     atomic_write_text(out / "eval_asap_conventions.md", "\n".join(lines) + "\n")
