@@ -98,7 +98,8 @@ def main() -> None:
     rows = {}
     for label, path in INPUTS.items():
         clip = read_human_motion(path)
-        retarget_clip(clip.slice(0, 10), cfg)  # warm: model compiled, caches filled
+        for c in (cfg, cfg.override(iters=2)):  # warm: models compiled, caches filled
+            retarget_clip(clip.slice(0, 10), c)
         T = clip.num_frames
         tg, _ = prepare_targets(clip, cfg, g1p)
         runs = {"rpgkit": lambda c=clip: retarget_clip(c, cfg),

@@ -70,10 +70,11 @@ _SOLVERS: dict[str, G1FrameIK] = {}
 
 
 def _solver(cfg: RetargetConfig) -> G1FrameIK:
-    """One IK object per config and process (the compiled model is reused across clips)."""
+    """One IK object per config and process (the compiled model is reused across clips); a few kept."""
     key = repr(cfg)
     if key not in _SOLVERS:
-        _SOLVERS.clear()
+        if len(_SOLVERS) >= 4:
+            _SOLVERS.pop(next(iter(_SOLVERS)))
         _SOLVERS[key] = G1FrameIK(cfg)
     ik = _SOLVERS[key]
     ik.qp_solves = ik.iterations = 0
