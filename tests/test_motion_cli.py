@@ -66,6 +66,16 @@ def test_convert_between_formats(rpgkit_data, tmp_path):
     assert np.array_equal(import_motion(tmp_path / "e.pkl").joint_pos, orig.joint_pos)
 
 
+def test_lib_lists_manifest(rpgkit_data, tmp_path):
+    (tmp_path / "m.yaml").write_text(f"motions:\n  - {{file: {rpgkit_data / 'pbhc' / 'Side_kick.pkl'}, skill: kick}}\n"
+                                     f"  - file: {rpgkit_data / 'pbhc' / 'Hooks_punch.pkl'}\n")
+    r = runner.invoke(app, ["motion", "lib", str(tmp_path / "m.yaml")])
+    assert r.exit_code == 0, r.output
+    assert "2 motions, 2 skills" in r.output and "skills: kick, Hooks_punch" in _text(r)
+    r = runner.invoke(app, ["motion", "lib", str(tmp_path / "none.yaml")])
+    assert r.exit_code == 2 and "none.yaml: file not found" in _text(r)
+
+
 def test_clear_errors_exit_2(tmp_path):
     r = runner.invoke(app, ["motion", "info", str(tmp_path / "missing.pkl")])
     assert r.exit_code == 2 and "missing.pkl: file not found" in _text(r)

@@ -96,6 +96,25 @@ def register(app: typer.Typer) -> None:
         Console().print(f"wrote {out} ({len(motions)} clip{'s' if len(motions) > 1 else ''}, {m.robot}, "
                         f"{m.num_frames} frames at {m.fps:g} fps)")
 
+    @motion_app.command("lib")
+    def lib(
+        source: list[Path] = typer.Argument(..., help="Motion files, folders or a YAML manifest."),
+        robot: str = typer.Option("g1_23dof", help="G1 variant the library serves."),
+    ) -> None:
+        """Load sources as a MotionLib (what training sees): motions, skills, frames, lengths."""
+        with user_errors():
+            from rpgkit.motionlib import MotionLib
+
+            ml = MotionLib.load([str(p) for p in source] if len(source) > 1 else source[0], robot=robot)
+        table = Table(title=f"{ml.num_motions} motions, {len(ml.skill_names)} skills ({robot})")
+        for col in ("id", "name", "skill", "frames", "fps", "length [s]"):
+            table.add_column(col, justify="right" if col in ("id", "frames", "fps", "length [s]") else "left")
+        for i in range(ml.num_motions):
+            table.add_row(str(i), ml.names[i], ml.skills[i], str(int(ml.num_frames[i])), f"{float(ml.fps[i]):g}",
+                          f"{float(ml.lengths[i]):.2f}")
+        Console(width=max(Console().width, 120)).print(table)
+        Console().print(f"skills: {', '.join(ml.skill_names)}")
+
     @motion_app.command("render")
     def render(
         file: Path = typer.Argument(..., help="Motion file."),
