@@ -3,9 +3,13 @@
 At load every motion is converted to the library's G1 variant, its 27 tracked points are computed
 once by our FK (``RobotMotion.with_bodies``) and its velocities once by finite differences; all
 frames of all motions are then packed into two float tables on ``device``. A query turns
-``(motion_id, time)`` into a frame pair by arithmetic, gathers and lerps both rows of the pair in
-one ``embedding_bag`` and slerps the quaternions (angle and tangent per frame pair precomputed), so
-the query path has no Python loop over environments and no FK.
+``(motion_id, time)`` into a frame pair by arithmetic and reads it with two ``embedding_bag`` calls
+(gather + weighted sum in one pass): one lerps the vector part (positions, velocities, joints,
+contact), the other evaluates slerp of every quaternion as a short polynomial in the blend weight
+whose coefficients per frame pair were fitted at load (exact to below float32 resolution). So the
+query path has no Python loop over environments, no FK and no trigonometry.
+
+Memory: about (2 + K) x 100 floats per frame (K, the slerp polynomial degree, is 5-7 for real clips).
 
 Time convention (ASAP): a motion of ``T`` frames at ``fps`` lasts ``(T - 1) / fps`` s and time ``t``
 sits at fractional frame ``t * fps``, i.e. ``phase * (T - 1)``.
