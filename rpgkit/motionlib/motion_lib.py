@@ -9,7 +9,8 @@ contact), the other evaluates slerp of every quaternion as a short polynomial in
 whose coefficients per frame pair were fitted at load (exact to below float32 resolution). So the
 query path has no Python loop over environments, no FK and no trigonometry.
 
-Memory: about (2 + K) x 100 floats per frame (K, the slerp polynomial degree, is 5-7 for real clips).
+Memory: 291 + 108 (K + 1) floats per frame (23-DOF; K, the slerp polynomial degree, is 5-7 on real
+clips), i.e. about 4 KB per frame in float32.
 
 Time convention (ASAP): a motion of ``T`` frames at ``fps`` lasts ``(T - 1) / fps`` s and time ``t``
 sits at fractional frame ``t * fps``, i.e. ``phase * (T - 1)``.
