@@ -122,3 +122,13 @@ def test_perturbations_change_the_rollout(clips):
     assert np.all(delayed.joint_pos[3:20, knee] < plain.joint_pos[3:20, knee] - 1e-3)
     slippery = Sim2SimRunner(clips, Sim2SimConfig(friction=0.1))
     assert slippery.model.geom_friction[slippery.idx.foot_geoms[0, 0], 0] == pytest.approx(0.1)
+
+
+def test_config_from_yaml_with_overrides(tmp_path):
+    path = tmp_path / "sim.yaml"
+    path.write_text("sim_dt: 0.002\nfriction: 0.5\nimu_body: torso_link\n")
+    cfg = Sim2SimConfig.from_yaml(path, friction=None, obs_noise=0.5)
+    assert (cfg.sim_dt, cfg.friction, cfg.obs_noise, cfg.imu_body) == (0.002, 0.5, 0.5, "torso_link")
+    path.write_text("sim_dt: 0.002\nfrction: 0.5\n")
+    with pytest.raises(RpgkitError, match=r"unknown sim2sim fields \['frction'\].*friction"):
+        Sim2SimConfig.from_yaml(path)

@@ -15,18 +15,21 @@ def register(app: typer.Typer) -> None:
         method: list[str] = typer.Option(..., "--method", help="NAME=POLICY[,POLICY...]: one policy per skill "
                                          "(hard switching) or one for all; POLICY is asap:PATH, PATH.onnx, "
                                          "PATH.pt, zero or hold. Repeatable."),
-        motions: Path = typer.Option(..., help="Reference clips: a motion file, a folder, or a YAML/JSON "
-                                     "manifest {skills: [{name, motion}]}."),
+        motions: Path = typer.Option(..., help="Reference clips: a motion file, a folder, or a YAML manifest "
+                                     "motions: [{file, skill}] (as for rpgkit train)."),
         table: str = typer.Option("tracking", help="tracking (Table I), success (II), smoothness (III) or all."),
         n: int = typer.Option(20, help="Transition trials per skill pair."),
         switch_window: tuple[float, float] = typer.Option((0.2, 0.8), help="Switch times are uniform in this "
                                                           "part of skill a's clip (fractions)."),
         seed: int = typer.Option(0, help="Seed of the random switch times (and observation noise)."),
-        sim_dt: float = typer.Option(0.001, help="Physics step [s]."),
-        obs_noise: float = typer.Option(0.0, help="Observation noise level (1 = HumanoidVerse training noise)."),
-        delay: float = typer.Option(0.0, help="Control delay [s]."),
-        friction: float = typer.Option(1.0, help="Floor/foot sliding friction."),
-        init: str = typer.Option("reference", help="Initial state: reference or default."),
+        config: Path | None = typer.Option(None, help="YAML of Sim2SimConfig fields (sim_dt, obs_noise, "
+                                           "control_delay, friction, init, imu_body, ...); flags override it."),
+        sim_dt: float | None = typer.Option(None, help="Physics step [s] (default 0.001)."),
+        obs_noise: float | None = typer.Option(None, help="Observation noise level (1 = HumanoidVerse training "
+                                               "noise; default 0)."),
+        delay: float | None = typer.Option(None, help="Control delay [s] (default 0)."),
+        friction: float | None = typer.Option(None, help="Floor/foot sliding friction (default 1)."),
+        init: str | None = typer.Option(None, help="Initial state: reference (default) or default."),
         json_out: Path | None = typer.Option(None, "--json", help="Write the results as JSON."),
         md_out: Path | None = typer.Option(None, "--md", help="Write the tables as Markdown."),
         video: Path | None = typer.Option(None, help="Record the tracking rollouts to this MP4."),
@@ -48,6 +51,7 @@ def register(app: typer.Typer) -> None:
                     methods=method, motions=motions, table=table, n=n, seed=seed, sim_dt=sim_dt,
                     obs_noise=obs_noise, control_delay=delay, friction=friction, init=init, json_out=json_out,
                     md_out=md_out, video=video, plots=plots, resume=resume, switch_window=switch_window,
+                    sim_config=config,
                     progress=lambda msg: bar.update(task, description=msg),
                 )
             for t in result.tables:

@@ -341,11 +341,11 @@ def run_eval(
     table: str = "tracking",
     n: int = 20,
     seed: int = 0,
-    sim_dt: float = 0.001,
-    obs_noise: float = 0.0,
-    control_delay: float = 0.0,
-    friction: float = 1.0,
-    init: str = "reference",
+    sim_dt: float | None = None,
+    obs_noise: float | None = None,
+    control_delay: float | None = None,
+    friction: float | None = None,
+    init: str | None = None,
     json_out: str | Path | None = None,
     md_out: str | Path | None = None,
     video: str | Path | None = None,
@@ -353,10 +353,12 @@ def run_eval(
     progress: Callable[[str], None] | None = None,
     resume: bool = False,
     switch_window: tuple[float, float] = (0.2, 0.8),
+    sim_config: str | Path | None = None,
 ) -> EvalRun:
     """The whole ``rpgkit eval`` command: parse specs, run the experiments, render and write outputs.
 
-    With ``json_out``, finished rollouts are cached in ``<json_out>.partial.json`` while the run goes;
+    Sim settings: ``sim_config`` (YAML of :class:`Sim2SimConfig` fields), then the arguments that are
+    not None. With ``json_out``, finished rollouts are cached in ``<json_out>.partial.json`` while the run goes;
     ``resume=True`` reuses that cache (same settings only); the cache is removed when the run ends.
     """
     from rpgkit.deploy import tables as tables_mod
@@ -375,8 +377,12 @@ def run_eval(
     parsed = [parse_method(m, [s.name for s in skills], motions) for m in methods]
     if len({m.name for m in parsed}) != len(parsed):
         raise RpgkitError(f"--method names must be unique, got {[m.name for m in parsed]}")
-    config = Sim2SimConfig(sim_dt=sim_dt, obs_noise=obs_noise, control_delay=control_delay, friction=friction,
-                           init=init, seed=seed)
+    given = {"sim_dt": sim_dt, "obs_noise": obs_noise, "control_delay": control_delay, "friction": friction,
+             "init": init, "seed": seed}
+    if sim_config is not None:
+        config = Sim2SimConfig.from_yaml(sim_config, **given)
+    else:
+        config = Sim2SimConfig(**{k: v for k, v in given.items() if v is not None})
     recorder = None
     if video is not None:
         from rpgkit.deploy.video import RolloutVideo

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import collections
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -61,6 +62,26 @@ class Sim2SimConfig:
     fall_height: float = 0.35
     seed: int = 0
     imu_body: str = "pelvis"
+
+    @staticmethod
+    def from_yaml(path, **overrides) -> Sim2SimConfig:
+        """Fields from a YAML mapping (e.g. ``sim_dt: 0.002``), then ``overrides`` that are not None."""
+        import dataclasses
+
+        import yaml
+
+        path = Path(path)
+        if not path.is_file():
+            raise RpgkitError(f"{path}: sim2sim config not found")
+        try:
+            doc = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise RpgkitError(f"{path}: not valid YAML ({exc})") from None
+        valid = [f.name for f in dataclasses.fields(Sim2SimConfig)]
+        if not isinstance(doc, dict) or any(k not in valid for k in doc):
+            bad = sorted(set(doc) - set(valid)) if isinstance(doc, dict) else doc
+            raise RpgkitError(f"{path}: unknown sim2sim fields {bad}; valid fields: {valid}")
+        return Sim2SimConfig(**{**doc, **{k: v for k, v in overrides.items() if v is not None}})
 
     def __post_init__(self) -> None:
         if self.init not in INIT_MODES:
