@@ -130,3 +130,30 @@ def test_wrong_conventions_make_the_asap_expert_fall(rpgkit_data, variant):
     cfg = Sim2SimConfig(imu_body="torso_link") if variant == "torso IMU" else Sim2SimConfig()
     policy = AsapTrackingPolicy(rpgkit_data / "asap/policies" / onnx, conv)
     assert Sim2SimRunner([clip], cfg).run(policy).fell
+
+
+@pytest.mark.slow
+def test_cli_prints_all_tables_for_the_asap_pair(rpgkit_data, tmp_path):
+    """``rpgkit eval`` end to end on the real pair: hard switching between ASAP's two experts."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from rpgkit.cli import app
+
+    manifest = tmp_path / "asap.yaml"
+    manifest.write_text("motions:\n" + "".join(
+        f"  - {{file: {rpgkit_data / 'asap/g1' / clip}, skill: {skill}}}\n" for skill, (_, clip) in PAIRS.items()))
+    policies = ",".join(f"asap:{rpgkit_data / 'asap/policies' / onnx}" for onnx, _ in PAIRS.values())
+    res = CliRunner().invoke(app, ["eval", "--method", f"baseline={policies}", "--motions", str(manifest),
+                                   "--table", "all", "--n", "2", "--json", str(tmp_path / "r.json")])
+    assert res.exit_code == 0, res.output
+    assert "Table I" in res.output and "Table III" in res.output
+    r = json.loads((tmp_path / "r.json").read_text())
+    assert r["tracking"]["baseline"]["kick"]["success"] == 1.0
+    assert r["tracking"]["baseline"]["jump_forward"]["success"] == 1.0
+    for a in PAIRS:
+        for b in PAIRS:
+            assert 0.0 <= r["success"]["baseline"][a][b] <= 1.0
+            assert r["smoothness"]["baseline"][a][b] is None or r["smoothness"]["baseline"][a][b] > 0
+    assert not (tmp_path / "r.partial.json").exists()
