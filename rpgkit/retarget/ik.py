@@ -228,19 +228,23 @@ class G1FrameIK:
                 dq = self._qp(H, g, lo, hi, C, clo, q, dq)
             mujoco.mj_integratePos(m, self.qpos, dq, 1.0)
             self.iterations += 1
-            if it == iters + extra and extra < 2 and self._violated():
+            if it == iters + extra and extra < 2 and self._violated(targets, stance):
                 extra += 1  # a linearized constraint was overshot: one more step from the new point
             elif np.abs(dq).max() < cfg.tol:
                 break
         return self.qpos.copy()
 
-    def _violated(self) -> bool:
-        """True when the current pose breaks a hard constraint (capsules or soles into each other/floor)."""
+    def _violated(self, targets: np.ndarray, stance: np.ndarray) -> bool:
+        """True when the current pose breaks a hard constraint (capsules or soles into each other/floor)
+        or a stance foot is more than 3 mm off its pinned spot (it would skate)."""
         self._forward()
         d = self.data
         mujoco.mj_collision(self.model, d)
         self._fresh = True  # the next iteration (this frame or the next) starts from this very qpos
         if (d.geom_xpos[self.sole_geoms, 2] - self.sole_radius).min() < -2e-3:
             return True
+        for i in range(2):
+            if stance[i] > 0 and np.linalg.norm(d.xpos[self.foot_body[i], :2] - targets[self.ankle_k[i], :2]) > 3e-3:
+                return True
         n = d.ncon
         return bool(n) and bool((np.asarray(d.contact.dist[:n]) < -1e-3).any())
