@@ -46,9 +46,14 @@ def main() -> None:
     torch.set_num_threads(1)
     expert = load_expert(args.expert)
     cfg = TrainConfig.from_dict(expert.config)
-    cfg = dataclasses.replace(cfg, num_envs=1, obs=ObsConfig(noise_scale=0.0),
-                              domain_rand=DomainRandConfig(enabled=False), rpg=dataclasses.replace(cfg.rpg, enabled=False),
-                              env=dataclasses.replace(cfg.env, num_threads=1))
+    cfg = dataclasses.replace(
+        cfg,
+        num_envs=1,
+        obs=ObsConfig(noise_scale=0.0),
+        domain_rand=DomainRandConfig(enabled=False),
+        rpg=dataclasses.replace(cfg.rpg, enabled=False),
+        env=dataclasses.replace(cfg.env, num_threads=1),
+    )
     lib = MotionLib.load(args.motion)
     if cfg.env.ground_reference:
         lib = grounded_library(lib)
@@ -58,9 +63,20 @@ def main() -> None:
     s = lib.query(env.motion_id, env.ref_time)
     from rpgkit.train.rotations import quat_rotate_inverse
 
-    env.sim.set_state([0], *(x.double().numpy() for x in (s.root_pos + torch.tensor([0, 0, 0.01]), s.root_quat,
-                                                        s.root_lin_vel, quat_rotate_inverse(s.root_quat, s.root_ang_vel),
-                                                        s.joint_pos, s.joint_vel)))
+    env.sim.set_state(
+        [0],
+        *(
+            x.double().numpy()
+            for x in (
+                s.root_pos + torch.tensor([0, 0, 0.01]),
+                s.root_quat,
+                s.root_lin_vel,
+                quat_rotate_inverse(s.root_quat, s.root_ang_vel),
+                s.joint_pos,
+                s.joint_vel,
+            )
+        ),
+    )
     env._obs = env._compute_obs(torch.tensor([0]))
     model = env.robot.mj_model
     data, ghost = mujoco.MjData(model), mujoco.MjData(model)
@@ -104,14 +120,23 @@ def main() -> None:
         a.imshow(frames[i])
         a.set_title(f"t={(i + 1) * env.dt:.2f}s", fontsize=8)
         a.axis("off")
-    fig.suptitle(f"{expert.skill} expert (iter {expert.iteration}): robot vs reference (green ghost); "
-                 f"{steps}/{clip_steps} steps", fontsize=9)
+    fig.suptitle(
+        f"{expert.skill} expert (iter {expert.iteration}): robot vs reference (green ghost); "
+        f"{steps}/{clip_steps} steps",
+        fontsize=9,
+    )
     fig.tight_layout()
     res_dir = REPO / "benchmarks/results"
     fig.savefig(res_dir / f"{args.name}.png", dpi=80)
-    res = {"expert": str(args.expert), "iteration": expert.iteration, "steps": steps, "clip_steps": clip_steps,
-           "fell": bool(steps < clip_steps), "mean_joint_error_rad": float(np.mean(q_err)),
-           "mean_body_point_error_m": float(np.mean(p_err))}
+    res = {
+        "expert": str(args.expert),
+        "iteration": expert.iteration,
+        "steps": steps,
+        "clip_steps": clip_steps,
+        "fell": bool(steps < clip_steps),
+        "mean_joint_error_rad": float(np.mean(q_err)),
+        "mean_body_point_error_m": float(np.mean(p_err)),
+    }
     (res_dir / f"{args.name}.json").write_text(json.dumps(res, indent=2))
     print(json.dumps(res, indent=2))
 
