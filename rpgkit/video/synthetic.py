@@ -100,3 +100,94 @@ def aligned_joint_error(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     A2 = A - ma
     A2[:, :2] = A2[:, :2] @ Rz.T
     return np.linalg.norm(A2 + mb - B, axis=-1).reshape(truth.shape[:2])
+
+
+# --- a rendered mannequin, for a pose model to look at -------------------------------------------------
+
+_SKIN, _SHIRT, _PANTS, _SHOE = (0.87, 0.7, 0.58, 1), (0.2, 0.35, 0.7, 1), (0.25, 0.25, 0.3, 1), (0.1, 0.1, 0.1, 1)
+
+
+def _limb_style(name: str) -> tuple[float, tuple]:
+    """Capsule radius [m] and colour of the bone that ends at joint ``name``."""
+    table = (("left_hip", 0.085, _PANTS), ("right_hip", 0.085, _PANTS), ("knee", 0.07, _PANTS),
+             ("ankle", 0.05, _PANTS), ("foot", 0.045, _SHOE), ("spine", 0.13, _SHIRT), ("neck", 0.05, _SKIN),
+             ("collar", 0.07, _SHIRT), ("head", 0.05, _SKIN), ("shoulder", 0.06, _SHIRT),
+             ("elbow", 0.05, _SHIRT), ("wrist", 0.04, _SKIN), ("hand", 0.035, _SKIN))
+    for key, radius, rgba in table:
+        if key in name:
+            return radius, rgba
+    return 0.05, _SHIRT
+
+
+_SCENE_XML = """<mujoco><visual><global offwidth="{w}" offheight="{h}" fovy="{fovy}"/>
+<rgba haze="0.7 0.75 0.8 1"/><headlight ambient="0.4 0.4 0.4" diffuse="0.5 0.5 0.5"/></visual>
+<asset><texture name="grid" type="2d" builtin="checker" rgb1="0.55 0.45 0.35" rgb2="0.5 0.4 0.3" width="512"
+ height="512"/><material name="floor" texture="grid" texrepeat="8 8"/>
+<texture type="skybox" builtin="gradient" rgb1="0.75 0.78 0.8" rgb2="0.55 0.58 0.6" width="256" height="256"/>
+</asset><worldbody><light pos="2 -2 4" dir="-0.5 0.5 -1" diffuse="0.6 0.6 0.6"/>
+<geom type="plane" size="20 20 0.1" material="floor"/></worldbody></mujoco>"""
+
+
+def render_mannequin_video(joints: np.ndarray, fps: float, path, size: tuple[int, int] = (1280, 720),
+                           distance: float = 4.5, azimuth_offset_deg: float = 20.0, elevation_deg: float = -8.0,
+                           fovy_deg: float = 45.0, progress=None) -> PinholeCamera:
+    """Render a capsule mannequin (shirt, trousers, shoes, a face) playing ``joints (T, 24, 3)`` (world,
+    z-up, feet on z = 0) with MuJoCo offscreen, from a fixed camera in front of the first frame, into an
+    mp4 at ``path``. Returns the camera's true intrinsics (``fovy_deg`` vertical field of view).
+
+    Needs an OpenGL backend (``MUJOCO_GL=egl`` headless).
+    """
+    import cv2
+    import mujoco
+
+    w, h = size
+    model = mujoco.MjModel.from_xml_string(_SCENE_XML.format(w=w, h=h, fovy=fovy_deg))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    renderer = mujoco.Renderer(model, h, w)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    c = np.median(joints[:, 0], axis=0)
+    cam.lookat[:] = [c[0], c[1], 0.9]
+    cam.distance, cam.elevation = distance, elevation_deg
+    left0 = joints[0, _J["left_hip"]] - joints[0, _J["right_hip"]]
+    fwd0 = _unit(np.cross(left0, [0.0, 0.0, 1.0]))
+    cam.azimuth = float(np.degrees(np.arctan2(-fwd0[1], -fwd0[0])) + azimuth_offset_deg)
+    parents = smpl.PARENTS
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
+
+    def add(scn, typ, size3, pos, rgba):
+        g = scn.geoms[scn.ngeom]
+        mujoco.mjv_initGeom(g, typ, np.asarray(size3, float), np.asarray(pos, float), np.eye(3).reshape(-1),
+                            np.asarray(rgba, np.float32))
+        scn.ngeom += 1
+        return g
+
+    try:
+        for t, j in enumerate(joints):
+            renderer.update_scene(data, cam)
+            scn = renderer.scene
+            scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            for k in range(1, 24):
+                radius, rgba = _limb_style(smpl.JOINT_NAMES[k])
+                g = add(scn, mujoco.mjtGeom.mjGEOM_CAPSULE, [radius, 0, 0], np.zeros(3), rgba)
+                mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, j[parents[k]].astype(float),
+                                     j[k].astype(float))
+            left = _unit(j[_J["left_hip"]] - j[_J["right_hip"]])
+            up = _unit(j[_J["neck"]] - j[_J["pelvis"]])
+            fwd = _unit(np.cross(left, up))
+            head = j[_J["head"]] + 0.09 * up + 0.02 * fwd
+            sphere = mujoco.mjtGeom.mjGEOM_SPHERE
+            add(scn, sphere, [0.11, 0, 0], head, _SKIN)
+            add(scn, sphere, [0.112, 0, 0], head + 0.012 * up - 0.012 * fwd, (0.15, 0.1, 0.05, 1))  # hair
+            for s in (1.0, -1.0):
+                add(scn, sphere, [0.014, 0, 0], head + 0.09 * fwd + 0.035 * s * left + 0.02 * up, (0.05, 0.05, 0.05, 1))
+            add(scn, sphere, [0.02, 0, 0], head + 0.1 * fwd - 0.01 * up, (0.8, 0.6, 0.5, 1))  # nose
+            writer.write(cv2.cvtColor(renderer.render(), cv2.COLOR_RGB2BGR))
+            if progress is not None:
+                progress(t + 1, len(joints))
+    finally:
+        writer.release()
+        renderer.close()
+    f = (h / 2.0) / np.tan(np.deg2rad(fovy_deg) / 2.0)
+    return PinholeCamera(float(f), w / 2.0, h / 2.0)
