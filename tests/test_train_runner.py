@@ -51,9 +51,17 @@ def test_update_changes_only_the_active_expert(lib, tmp_path):
     skill = torch.zeros(T, N, dtype=torch.long)  # every transition came from expert 0
     before = [params(a.actor) + 0 for a in r.algs], [params(a.critic) for a in r.algs]
     values = torch.randn(T, N, generator=g)
-    losses = r._update(obs, torch.randn(T, N, J, generator=g), values, values + torch.randn(T, N, generator=g),
-                       torch.randn(T, N, generator=g), torch.full((T, N), -20.0), torch.zeros(T, N, J),
-                       torch.ones(T, N, J), skill)
+    losses = r._update(
+        obs,
+        torch.randn(T, N, J, generator=g),
+        values,
+        values + torch.randn(T, N, generator=g),
+        torch.randn(T, N, generator=g),
+        torch.full((T, N), -20.0),
+        torch.zeros(T, N, J),
+        torch.ones(T, N, J),
+        skill,
+    )
     assert losses[1] == {} and "surrogate" in losses[0]
     assert not torch.equal(params(r.algs[0].actor), before[0][0])
     assert not torch.equal(params(r.algs[0].critic), before[1][0])
@@ -91,10 +99,14 @@ def test_checkpoint_round_trip(lib, tmp_path):
     assert e.obs_layout["policy"][0] == ("joint_pos", 23) and sum(s for _, s in e.obs_layout["critic"]) == 836
     assert e.joint_names == r.env.robot.joint_names and e.action_scale == 0.25
     torch.testing.assert_close(e.kp, torch.as_tensor(r.env.robot.kp, dtype=torch.float32))
-    torch.testing.assert_close(e.joint_targets(torch.zeros(1, 23))[0],
-                               torch.as_tensor(r.env.robot.default_joint_pos, dtype=torch.float32))
+    torch.testing.assert_close(
+        e.joint_targets(torch.zeros(1, 23))[0], torch.as_tensor(r.env.robot.default_joint_pos, dtype=torch.float32)
+    )
     assert e.config["ppo"]["actor_hidden_dims"] == [32, 32] and e.robot == "g1_23dof"
     assert (tmp_path / "config.yaml").is_file() and (tmp_path / "tb").is_dir()
+    slim = load_expert(tmp_path / "experts/punch/policy.pt")  # no critic/optimizer, same policy
+    torch.testing.assert_close(slim(obs["policy"]), e(obs["policy"]))
+    assert (tmp_path / "experts/punch/policy.pt").stat().st_size < (tmp_path / "experts/punch/latest.pt").stat().st_size
     rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
     assert len(rows) == 1 and float(rows[0]["env_steps"]) == 4 * 8
     r.env.close()
@@ -106,8 +118,12 @@ def test_same_seed_same_first_iterations(lib, tmp_path):
         r = make_runner(lib, tmp_path / f"run{k}")
         r.learn(2)
         rows = list(csv.DictReader((tmp_path / f"run{k}" / "metrics.csv").open()))
-        out.append(([(row["mean_reward"], row["mean_tracking"], row["punch/surrogate"]) for row in rows],
-                    params(r.algs[0].actor)))
+        out.append(
+            (
+                [(row["mean_reward"], row["mean_tracking"], row["punch/surrogate"]) for row in rows],
+                params(r.algs[0].actor),
+            )
+        )
         r.env.close()
     assert out[0][0] == out[1][0]
     assert torch.equal(out[0][1], out[1][1])
@@ -132,7 +148,8 @@ def test_cli_reports_bad_config_fields(tmp_path):
 
     bad = tmp_path / "bad.yaml"
     bad.write_text("ppo: {learning_rat: 0.1}\n")
-    res = CliRunner().invoke(app, ["train", "experts", "--motions", str(SAMPLE), "--out", str(tmp_path / "r"),
-                                   "--config", str(bad)])
+    res = CliRunner().invoke(
+        app, ["train", "experts", "--motions", str(SAMPLE), "--out", str(tmp_path / "r"), "--config", str(bad)]
+    )
     assert res.exit_code == 2
     assert "unknown field 'learning_rat'" in res.output and "learning_rate" in res.output

@@ -6,6 +6,7 @@ Keys: ``actor_state_dict``, ``critic_state_dict``, ``optimizer_state_dict``, ``i
 ``TrainConfig`` as a dict), ``git_revision``, ``actor_hidden_dims``, ``activation``,
 ``obs_normalizer`` ({"mean", "std"}), ``sigma`` (adaptive tracking sigma of this skill).
 
+``policy.pt`` next to them is the same without critic and optimizer (for committing and deploying).
 ``load_expert(path)`` gives an :class:`ExpertPolicy`: a deterministic ``nn.Module`` mapping the actor
 observation (N, 715) to actions (N, 23); PD targets are ``default_joint_pos + action_scale * action``.
 """
@@ -48,6 +49,7 @@ def atomic_torch_save(obj: dict, path: Path) -> None:
     os.close(fd)
     try:
         torch.save(obj, tmp)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -131,10 +133,21 @@ class ExpertPolicy(torch.nn.Module):
         return self.default_joint_pos + self.action_scale * action
 
 
+# Fields a deployed/frozen expert does not need (the slim ``policy.pt`` drops them).
+TRAINING_ONLY_FIELDS = ("critic_state_dict", "optimizer_state_dict")
+
+
+def write_policy_file(ckpt: dict, path: str | os.PathLike) -> Path:
+    """Save ``ckpt`` without its training-only fields (about 1/6 of the size): what ``load_expert`` needs."""
+    path = Path(path)
+    atomic_torch_save({k: v for k, v in ckpt.items() if k not in TRAINING_ONLY_FIELDS}, path)
+    return path
+
+
 def load_expert_checkpoint(path: str | os.PathLike) -> dict:
     path = Path(path)
     if path.is_dir():
-        path = path / "latest.pt"
+        path = path / "latest.pt" if (path / "latest.pt").is_file() else path / "policy.pt"
     if not path.is_file():
         raise RpgkitError(f"expert checkpoint {path} not found")
     ckpt = torch.load(path, map_location="cpu", weights_only=False)
@@ -150,14 +163,17 @@ def load_expert(path: str | os.PathLike) -> ExpertPolicy:
 
 
 def load_experts(run_dir: str | os.PathLike) -> dict[str, ExpertPolicy]:
-    """All experts of a run (``RUN_DIR/experts/<skill>/latest.pt``), by skill name, in sorted order."""
+    """All experts of a run (``RUN_DIR/experts/<skill>/latest.pt``, else the slim ``policy.pt``), by skill."""
     root = Path(run_dir) / "experts"
     if not root.is_dir():
         raise RpgkitError(f"{run_dir}: no experts/ folder (is this an rpgkit train run?)")
     out = {}
-    for d in sorted(p for p in root.iterdir() if (p / "latest.pt").is_file()):
-        e = load_expert(d / "latest.pt")
-        out[e.skill] = e
+    for d in sorted(p for p in root.iterdir() if p.is_dir()):
+        for name in ("latest.pt", "policy.pt"):
+            if (d / name).is_file():
+                e = load_expert(d / name)
+                out[e.skill] = e
+                break
     if not out:
-        raise RpgkitError(f"{root}: no expert checkpoints (latest.pt) found")
+        raise RpgkitError(f"{root}: no expert checkpoints (latest.pt or policy.pt) found")
     return out

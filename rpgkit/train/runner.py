@@ -28,7 +28,7 @@ from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
-from rpgkit.train.checkpoint import atomic_torch_save, build_actor, git_revision
+from rpgkit.train.checkpoint import atomic_torch_save, build_actor, git_revision, write_policy_file
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rewards import TRACKING_TERMS
 
@@ -370,6 +370,7 @@ class MultiExpertRunner:
             d = self.run_dir / "experts" / skill
             atomic_torch_save(ck, d / f"model_{self.iteration}.pt")
             atomic_torch_save(ck, d / "latest.pt")
+            write_policy_file(ck, d / "policy.pt")
         env = self.env
         atomic_torch_save(
             {
