@@ -31,7 +31,7 @@ from rich.table import Table
 from rpgkit.deploy.asap import AsapObsConventions, AsapTrackingPolicy
 from rpgkit.deploy.metrics import tracking_metrics
 from rpgkit.deploy.policy import ControlSpec, PolicyInput
-from rpgkit.deploy.reference import ReferenceClip, load_reference
+from rpgkit.deploy.reference import ReferenceClip, grounded_motion, load_reference
 from rpgkit.deploy.sim2sim import Sim2SimConfig, Sim2SimRunner, _quat_rotate_inverse
 from rpgkit.deploy.tables import atomic_write_text
 from rpgkit.robot import load_robot
@@ -126,7 +126,8 @@ def main() -> int:
     results: dict = {}
     names = load_robot("g1_23dof").joint_names
     for skill, (onnx, clip_file) in PAIRS.items():
-        clip = ReferenceClip(load_reference(DATA / "asap/g1" / clip_file))
+        # Grounded like `rpgkit eval` and `rpgkit train` do (the kick clip floats 4.3 cm, the jump 6.8 cm).
+        clip = ReferenceClip(grounded_motion(load_reference(DATA / "asap/g1" / clip_file)))
         results[skill] = {}
         for variant in track(list(VARIANTS), description=f"{skill}", console=console):
             cfg_over, conv, (gains, pose) = VARIANTS[variant]

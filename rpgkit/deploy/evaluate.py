@@ -207,6 +207,17 @@ def _finite(x):
     return x
 
 
+def load_skill_motions(skills: list[Skill], ground: bool = True) -> list:
+    """The skills' clips, named after the skills, grounded on the floor when ``ground``."""
+    from rpgkit.deploy.reference import grounded_motion
+
+    out = []
+    for s in skills:
+        m = dataclasses.replace(load_reference(s.path), skill=s.name)
+        out.append(grounded_motion(m) if ground else m)
+    return out
+
+
 def switch_times(rng: np.random.Generator, duration_a: float, n: int, window: tuple[float, float]) -> np.ndarray:
     """``n`` seeded switch times [s], uniform in ``window`` (fractions) of skill a's clip, on the 50 Hz grid."""
     lo, hi = window
@@ -270,7 +281,8 @@ def evaluate(
     (observation noise), so results do not depend on order. With ``cache_path`` finished rollouts are
     stored as they complete and reused by a rerun with the same settings.
     """
-    clips = [ReferenceClip(load_reference(s.path), name=s.name) for s in skills]
+    motions = load_skill_motions(skills, config.ground_reference)
+    clips = [ReferenceClip(m, name=s.name) for m, s in zip(motions, skills, strict=True)]
     names = [s.name for s in skills]
     runner = Sim2SimRunner(clips, config)
     fingerprint = {"config": dataclasses.asdict(config), "n": n, "seed": seed, "switch_window": list(switch_window),
@@ -370,19 +382,20 @@ def run_eval(
         raise RpgkitError(f"--n must be >= 1, got {n}")
     lo, hi = switch_window
     if not 0.0 <= lo < hi <= 1.0:
-        raise RpgkitError(f"--switch-window must be two fractions 0 <= lo < hi <= 1 of skill a's clip, got {lo}, {hi}")
+        raise RpgkitError(f"--switch-window must be two fractions 0 <= lo < hi <= 1 of skill a's clip, "
+                          f"got {lo}, {hi}")
     names = tables_mod.TABLE_NAMES if table == "all" else (table,)
-    skills = load_skills(motions)
-    motions = [dataclasses.replace(load_reference(s.path), skill=s.name) for s in skills]
-    parsed = [parse_method(m, [s.name for s in skills], motions) for m in methods]
-    if len({m.name for m in parsed}) != len(parsed):
-        raise RpgkitError(f"--method names must be unique, got {[m.name for m in parsed]}")
     given = {"sim_dt": sim_dt, "obs_noise": obs_noise, "control_delay": control_delay, "friction": friction,
              "init": init, "seed": seed}
     if sim_config is not None:
         config = Sim2SimConfig.from_yaml(sim_config, **given)
     else:
         config = Sim2SimConfig(**{k: v for k, v in given.items() if v is not None})
+    skills = load_skills(motions)
+    motions = load_skill_motions(skills, config.ground_reference)
+    parsed = [parse_method(m, [s.name for s in skills], motions) for m in methods]
+    if len({m.name for m in parsed}) != len(parsed):
+        raise RpgkitError(f"--method names must be unique, got {[m.name for m in parsed]}")
     recorder = None
     if video is not None:
         from rpgkit.deploy.video import RolloutVideo

@@ -54,6 +54,13 @@ def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]
 
 
+def grounded_motion(motion: RobotMotion) -> RobotMotion:
+    """``motion`` shifted vertically so its supporting foot stands on rpgkit's floor (``rpgkit train``'s rule)."""
+    from rpgkit.train.motions import grounded
+
+    return grounded(motion)
+
+
 def load_reference(path: str | Path) -> RobotMotion:
     """Read a robot motion file of any format ``rpgkit.motionlib.import_motion`` supports (quaternions wxyz)."""
     path = Path(path)

@@ -50,6 +50,9 @@ class Sim2SimConfig:
         imu_body: body whose orientation and angular velocity the policy sees as ``root_quat``,
             ``projected_gravity`` and ``root_ang_vel_b`` (``pelvis``, as in training; ``torso_link``
             mimics a policy fed from the torso IMU).
+        ground_reference: shift each reference clip vertically so its supporting foot stands on the
+            floor, as ``rpgkit train`` does (clips retargeted for another G1 description float or sink a
+            few cm; ASAP's jump_forward clip floats 6.8 cm). Used by :func:`rpgkit.deploy.evaluate`.
     """
 
     sim_dt: float = 0.001
@@ -62,6 +65,7 @@ class Sim2SimConfig:
     fall_height: float = 0.35
     seed: int = 0
     imu_body: str = "pelvis"
+    ground_reference: bool = True
 
     @staticmethod
     def from_yaml(path, **overrides) -> Sim2SimConfig:
