@@ -131,9 +131,9 @@ class Rollout:
     fall_time: float | None
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     skill_names: tuple[str, ...] = ()
-    frames: list = field(default_factory=list, repr=False)
 
     def __getattr__(self, name: str) -> np.ndarray:
+        """Recorded arrays read as attributes too: ``rollout.joint_pos`` is ``rollout.arrays["joint_pos"]``."""
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name]
