@@ -4,15 +4,17 @@ The tracking env (``rpgkit.train.env.TrackingEnv``) runs exactly as for the expe
 and time jumps included; its ``skill`` buffer is the commanded task ``c_t``. Every control step:
 
 1. every expert acts on the 715-value observation (no gradients; cached for the update);
-2. the gate maps ``[S_t, c_t]`` to weights ``w_t`` (2, N); the policy mean is the per-half blend
-   ``a^g`` and the action is sampled from ``N(a^g, diag(sigma^2))`` with a learned ``sigma`` (J,);
+2. the gate maps ``[S_t, c_t]`` to logits (2, N); PPO's action is the logits sampled from
+   ``N(logits, diag(sigma^2))`` (learned ``sigma``, 2N), the executed weights ``w_t`` are their
+   per-half softmax and the robot gets the blend ``a^g`` (deterministic at deployment: softmax of the
+   mean logits);
 3. the env steps and returns the expert reward terms weighted with the paper's ``w^g`` column
    (:data:`GATING_REWARD_WEIGHTS`, with ``torque_diff`` ``||tau_t - tau_{t-1}||^2`` at -0.5); the runner
    adds the task-ID term ``2.0 * exp(-||c_hat_t - c_t||^2)`` with ``c_hat_t = (w^u_t + w^l_t) / 2``
    (the gate's own task estimate; the paper leaves ``c_t`` vs ``c_t^r`` undefined, this is our reading).
 
 PPO (clipped surrogate, clipped value loss, GAE, adaptive learning rate from the KL) updates only the
-gate, its ``sigma`` and the critic (``[critic obs 836, c_t] -> value``, asymmetric). The loss adds the
+gate, the logit ``sigma`` and the critic (``[critic obs 836, c_t] -> value``, asymmetric). The loss adds the
 temporal smoothness regularizer ``smooth_coef * mean ||w(S_t) - w(S_{t-1})||^2`` over consecutive
 steps of the same episode (``smooth_coef`` = 0.1 by default; the paper gives no value).
 
@@ -71,7 +73,9 @@ class GatingConfig:
     Attributes:
         num_envs, iterations, seed, device, save_interval, torch_threads: as ``TrainConfig``.
         gate_hidden_dims: gate MLP widths; critic_hidden_dims: critic MLP widths.
-        init_noise_std: initial action std (small: the blend of good experts is already a good mean).
+        init_noise_std: initial std of the exploration noise on the gate's logits (PPO's action is the
+            2N logits; the executed weights are their per-half softmax, so the robot only ever sees
+            blends of expert actions, never joint-space noise).
         smooth_coef: temporal smoothness regularizer on the weights (loss coefficient).
         task_reward_weight: weight of the task-ID term (paper w^g 2.0), per second like the others.
         reward_weights: w^g of the env's terms (defaults :data:`GATING_REWARD_WEIGHTS`).
@@ -85,7 +89,7 @@ class GatingConfig:
     torch_threads: int = 1
     gate_hidden_dims: tuple[int, ...] = (256, 128)
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
-    init_noise_std: float = 0.2
+    init_noise_std: float = 0.5
     smooth_coef: float = 0.1
     task_reward_weight: float = 2.0
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(GATING_REWARD_WEIGHTS))
@@ -192,7 +196,7 @@ class GatingRunner:
         self.M, self.J = policy.num_experts, env.num_actions
         self.critic_dim = obs["critic"].shape[-1] + self.M
         self.critic = _mlp(self.critic_dim, 1, cfg.critic_hidden_dims).to(self.device)
-        self.log_std = nn.Parameter(torch.full((self.J,), float(np.log(cfg.init_noise_std)), device=self.device))
+        self.log_std = nn.Parameter(torch.full((2 * self.M,), float(np.log(cfg.init_noise_std)), device=self.device))
         self.gate_norm = RunningNorm(policy.obs_dim, self.device)
         self.critic_norm = RunningNorm(self.critic_dim, self.device)
         self.params = [*policy.gate.parameters(), self.log_std, *self.critic.parameters()]
@@ -250,7 +254,7 @@ class GatingRunner:
                     "prev_ok": torch.zeros(T, N),
                     "critic_obs": torch.zeros(T, N, self.critic_dim),
                     "expert_actions": torch.zeros(T, N, M, J),
-                    "actions": torch.zeros(T, N, J),
+                    "actions": torch.zeros(T, N, 2 * M),  # sampled gate logits
                     "logp": torch.zeros(T, N),
                     "values": torch.zeros(T, N),
                     "rewards": torch.zeros(T, N),
@@ -265,17 +269,18 @@ class GatingRunner:
                     self._sync_gate_norm()
                     with torch.no_grad():
                         ea = pol.expert_actions(g)
-                        w = pol.gate(g)
-                        mean = _mix(ea, w, pol)
+                        mu = pol.gate.logits(g).flatten(1)  # (N, 2M): explore in the gate's logit space
                         std = self.log_std.exp()
-                        a = mean + std * torch.randn_like(mean)
-                        logp = torch.distributions.Normal(mean, std).log_prob(a).sum(-1)
+                        z = mu + std * torch.randn_like(mu)
+                        logp = torch.distributions.Normal(mu, std).log_prob(z).sum(-1)
+                        w = torch.softmax(z.view(-1, 2, M), dim=-1)  # the blend actually executed
+                        a = _mix(ea, w, pol)
                         v = self.value(c)
                     prev = self._prev_gate_obs
                     buf["prev_obs"][t] = g if prev is None else prev
                     buf["prev_ok"][t] = 0.0 if prev is None else 1.0
                     buf["gate_obs"][t], buf["critic_obs"][t], buf["expert_actions"][t] = g, c, ea
-                    buf["actions"][t], buf["logp"][t], buf["values"][t], buf["weights"][t] = a, logp, v, w
+                    buf["actions"][t], buf["logp"][t], buf["values"][t], buf["weights"][t] = z, logp, v, w
                     obs, rew, dones, extras = env.step(a)
                     r_task = self.task_reward(w)
                     time_outs = extras["time_outs"].float()
@@ -308,7 +313,7 @@ class GatingRunner:
                     "mean_episode_length": self._ep_len,
                     "dones": float(buf["dones"].sum()),
                     "weight_change": float((w[1:] - w[:-1]).square().sum((-1, -2)).mean()),
-                    "action_std": float(self.log_std.detach().exp().mean()),
+                    "logit_std": float(self.log_std.detach().exp().mean()),
                     "learning_rate": self.lr,
                     **losses,
                 }
@@ -359,10 +364,11 @@ class GatingRunner:
             for i in range(cfg.num_mini_batches):
                 idx = perm[i * mb : (i + 1) * mb]
                 g = flat["gate_obs"][idx]
-                w = pol.gate(g)
-                mean = _mix(flat["expert_actions"][idx], w, pol)
-                std = self.log_std.exp().expand_as(mean)
-                dist = torch.distributions.Normal(mean, std)
+                mu = pol.gate.logits(g)
+                w = torch.softmax(mu, dim=-1)
+                mu = mu.flatten(1)
+                std = self.log_std.exp().expand_as(mu)
+                dist = torch.distributions.Normal(mu, std)
                 logp = dist.log_prob(flat["actions"][idx]).sum(-1)
                 ratio = torch.exp(logp - flat["logp"][idx])
                 a = adv[idx]
