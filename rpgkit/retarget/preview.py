@@ -55,8 +55,8 @@ def _add_sphere(scene: mujoco.MjvScene, p: np.ndarray, radius: float, rgba) -> N
 
 def render_frames(motion: RobotMotion, human: HumanClip | None = None, frames: list[int] | None = None,
                   width: int = 960, height: int = 540, side_offset: float = 1.2, targets: np.ndarray | None = None):
-    """Yield RGB frames (H, W, 3) uint8: robot at its pose, the human (ground-aligned, shifted ``side_offset``
-    metres to the robot's left along world y), optional IK targets as small spheres on the robot."""
+    """Yield RGB frames (H, W, 3) uint8: robot at its pose, the human (ground-aligned, ``side_offset``
+    metres to the robot's side, at the same depth from the camera), optional IK targets as small spheres."""
     robot = load_robot(motion.robot)
     m = robot.mj_model
     d = mujoco.MjData(m)
@@ -66,19 +66,20 @@ def render_frames(motion: RobotMotion, human: HumanClip | None = None, frames: l
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.distance, cam.elevation, cam.azimuth = 3.4, -20.0, 90.0 + 30.0
+    az = np.radians(cam.azimuth)
+    side = side_offset * np.array([np.sin(az), -np.cos(az), 0.0])  # screen-right, level with the robot
     bones = human_bones(human) if human is not None else []
     hj = None
     if human is not None:
         hj = human.joints.copy()
         ground = np.percentile(hj[..., 2].min(axis=1), 2)
         hj[..., 2] -= ground
-        hj[..., 1] += side_offset + (motion.root_pos[0, 1] - hj[0, 0, 1])
-        hj[..., 0] += motion.root_pos[0, 0] - hj[0, 0, 0]
+        hj[..., :2] += side[:2] + motion.root_pos[0, :2] - hj[0, 0, :2]
     T = motion.num_frames
     for t in frames if frames is not None else range(T):
         d.qpos[:3], d.qpos[3:7], d.qpos[idx.qpos] = motion.root_pos[t], motion.root_quat[t], q[t]
         mujoco.mj_forward(m, d)
-        cam.lookat[:] = [motion.root_pos[t, 0], motion.root_pos[t, 1] + 0.5 * side_offset * (hj is not None), 0.55]
+        cam.lookat[:] = [*(motion.root_pos[t, :2] + 0.5 * side[:2] * (hj is not None)), 0.55]
         renderer.update_scene(d, cam)
         for flag in _OFF_FLAGS:  # software GL (llvmpipe) renders 3-4x faster without these passes
             renderer.scene.flags[flag] = 0
