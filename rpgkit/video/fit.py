@@ -16,7 +16,7 @@ Order of work (all batched over frames):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -54,7 +54,7 @@ class FitConfig:
     hand_cutoff_hz: float = 3.0  # the hand joints (from finger knuckle landmarks, the noisiest)
     root_cutoff_hz: float = 3.0  # zero-lag low-pass of the root track across the image
     depth_cutoff_hz: float = 1.5  # ... and along the camera axis, where the monocular depth is noisy
-    ik_iterations: int = 10
+    ik_iterations: int = 8
     contact_speed: float = 0.3  # m/s: 3D ankle speed under which feet count as still (gravity estimate)
     stand_speed: float = 0.15  # body heights/s: foot landmarks slower than this in the image stand still
     contact_height: float = 0.08  # m: a still foot is in contact if its sole is this close to the lowest
@@ -189,7 +189,7 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
         w2 = weights.copy()
         feet = [j for ids in FEET for j in ids]
         w2[:, feet] = np.where(contacts.contact.repeat(2, axis=1), PLANTED_WEIGHT, w2[:, feet])
-        ik = solve_ik(planted, w2, offsets, iterations=cfg.ik_iterations)
+        ik = solve_ik(planted, w2, offsets, iterations=cfg.ik_iterations, init=replace(ik, trans=trans))
         trans, joints = ik.trans.copy(), ik.joints.copy()
     poses = ik.poses.reshape(-1, 72)
     clip = HumanClip(fps=fps, joint_names=smpl.JOINT_NAMES, joints=joints, poses=poses, trans=trans,

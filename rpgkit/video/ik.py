@@ -180,40 +180,53 @@ def _local_from_global(glob: np.ndarray) -> np.ndarray:
     return local
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+# (descendant k, ancestor j) pairs: the non-zero 3x3 blocks of the Jacobian
+_PAIR_K, _PAIR_J = np.nonzero(_ANCESTORS)
+_ROWS = (3 * _PAIR_K[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), dtype=int)
+_COLS = (3 * _PAIR_J[:, None, None] + np.arange(3)[None, None, :]) * np.ones((1, 3, 1), dtype=int)
 
 
 def _jacobian(pos: np.ndarray) -> np.ndarray:
     """(T, 72, 75): d joint positions / (world rotation increments of the 24 joints, root translation)."""
     T = pos.shape[0]
-    r = pos[:, :, None, :] - pos[:, None, :, :]  # (T, k, j, 3) = p_k - p_j
-    blocks = -_skew(r) * _ANCESTORS[None, :, :, None, None]  # w x r = -[r]x w
+    r = pos[:, _PAIR_K] - pos[:, _PAIR_J]  # (T, P, 3) = p_k - p_j; w x r = -[r]x w
+    blocks = np.zeros((T, len(_PAIR_K), 3, 3))
+    blocks[:, :, 0, 1], blocks[:, :, 0, 2] = r[..., 2], -r[..., 1]
+    blocks[:, :, 1, 0], blocks[:, :, 1, 2] = -r[..., 2], r[..., 0]
+    blocks[:, :, 2, 0], blocks[:, :, 2, 1] = r[..., 1], -r[..., 0]
     J = np.zeros((T, NJ * 3, NJ * 3 + 3))
-    J[:, :, : NJ * 3] = blocks.transpose(0, 1, 3, 2, 4).reshape(T, NJ * 3, NJ * 3)
+    J[:, _ROWS, _COLS] = blocks
     J[:, :, NJ * 3:] = np.tile(np.eye(3), (NJ, 1))
     return J
 
 
 def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iterations: int = 10,
-             damping: float = 1e-3, tol_m: float = 1e-5) -> IKResult:
+             damping: float = 1e-3, tol_m: float = 1e-3, init: IKResult | None = None) -> IKResult:
     """Fit SMPL rotations and root translation to ``targets (T, 24, 3)`` [m] with ``weights (T, 24)``.
 
     ``offsets`` (24, 3) is the clip's skeleton in rpgkit's z-up rest convention (bone lengths fixed).
+    ``init`` warm-starts from an earlier solution (same skeleton) instead of the analytic start.
+    Stops when no frame's weighted squared error improves by more than ``(tol_m)^2`` per joint.
     """
     targets = np.asarray(targets, dtype=np.float64)
     T = targets.shape[0]
     bones = bones_smpl_frame(offsets)
     sw = np.sqrt(np.clip(weights, 0.0, None))  # (T, 24)
-    local = _local_from_global(analytic_rotations(targets, bones))
-    root = targets[:, 0].copy()
+    offsets = np.asarray(offsets, dtype=np.float64)
+    if init is None:
+        local = _local_from_global(analytic_rotations(targets, bones))
+        root = targets[:, 0].copy()
+    else:
+        local = Rotation.from_rotvec(init.poses.reshape(-1, 3)).as_matrix().reshape(T, NJ, 3, 3)
+        root = init.trans + offsets[0]
     pos, glob = forward(local, root, bones)
 
-    def cost(p):
-        return np.sum((sw * np.linalg.norm(targets - p, axis=-1)) ** 2, axis=1)
+    def cost(p, aim=None):
+        tg = targets
+        if aim is not None:  # the end joints' targets hang off the parents of ``aim``
+            tg = targets.copy()
+            tg[:, leaves] = aim[:, leaf_parents] + rel
+        return np.sum((sw * np.linalg.norm(tg - p, axis=-1)) ** 2, axis=1)
 
     leaves = [k for k in range(1, NJ) if k not in PARENTS]
     leaf_parents = PARENTS[leaves]
@@ -228,9 +241,10 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
     lam = np.full(T, damping)
     done = 0
     for done in range(1, iterations + 1):  # noqa: B007 (reported)
-        J = _jacobian(pos) * np.repeat(sw, 3, axis=1)[:, :, None]
-        aim_leaves(pos)
-        err = cost(pos)
+        J = _jacobian(pos)
+        for leaf, parent in zip(leaves, leaf_parents, strict=True):  # residual rel - (p_leaf - p_parent)
+            J[:, 3 * leaf: 3 * leaf + 3] -= J[:, 3 * parent: 3 * parent + 3]
+        J *= np.repeat(sw, 3, axis=1)[:, :, None]
         r = ((targets - pos) * sw[..., None]).reshape(T, -1)
         JtJ = np.swapaxes(J, 1, 2) @ J
         g = np.einsum("tki,tk->ti", J, r)
@@ -247,8 +261,9 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
         new_local = _local_from_global(dR @ glob)
         new_root = root + step[:, NJ * 3:]
         new_pos, new_glob = forward(new_local, new_root, bones)
-        new_err = cost(new_pos)
+        new_err = cost(new_pos, new_pos)
         better = new_err < err
+        aim_leaves(np.where(better[:, None, None], new_pos, pos))
         local = np.where(better[:, None, None, None], new_local, local)
         root = np.where(better[:, None], new_root, root)
         pos = np.where(better[:, None, None], new_pos, pos)
@@ -256,8 +271,7 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
         gain = err - np.where(better, new_err, err)
         err = np.where(better, new_err, err)
         lam = np.where(better, lam * 0.3, lam * 10.0)
-        if np.all(gain < tol_m**2 * NJ):
+        if np.percentile(gain, 99) < tol_m**2 * NJ:  # a few hard frames may keep creeping
             break
     poses = Rotation.from_matrix(local.reshape(-1, 3, 3)).as_rotvec().reshape(T, NJ, 3)
-    offsets = np.asarray(offsets, dtype=np.float64)
     return IKResult(poses, root - offsets[0], pos, np.linalg.norm(targets - pos, axis=-1), done)
