@@ -2,7 +2,7 @@
 
 Three figures over the same frames, each the median of several repeats (the machine is shared):
 
-* baseline: MediaPipe Pose alone on frames decoded beforehand (the pose model's own speed);
+* baseline: MediaPipe Pose alone (model start-up included) on frames decoded beforehand;
 * end to end: ``video_to_clip`` (decode in a thread + MediaPipe + fitting: landmarks -> SMPL, IK,
   grounding), i.e. what ``rpgkit video`` does before writing the file;
 * fitting alone: ``fit_track`` on the landmark track of the whole clip.
@@ -36,8 +36,8 @@ def main(frames: int = 150, repeats: int = 3) -> dict:
     h, w = decoded[0].shape[:2]
 
     def mediapipe_only() -> float:
-        est = make_backend("mediapipe")  # created outside the timing, as in the end-to-end run
         t0 = time.perf_counter()
+        est = make_backend("mediapipe")  # start-up counted, as in the end-to-end run
         for rgb in decoded:
             est(rgb)
         dt = time.perf_counter() - t0

@@ -18,7 +18,10 @@ def register(app: typer.Typer) -> None:
         start: int = typer.Option(0, help="First frame to use."),
         end: int = typer.Option(None, help="Stop before this frame (default: the end of the video)."),
         stride: int = typer.Option(1, help="Use every N-th frame (the clip's fps is the video's / N)."),
-        backend: str = typer.Option("mediapipe", help="Pose backend: mediapipe, or npz (with --landmarks)."),
+        backend: str = typer.Option("mediapipe", help="Pose backend: mediapipe, npz (with --landmarks), "
+                                    "onnx (with --model)."),
+        model: Path = typer.Option(None, help="ONNX pose model for --backend onnx (contract: rpgkit.video."
+                                   "onnx_backend)."),
         landmarks: Path = typer.Option(None, help="Landmark cache .npz: reused when it matches, else written."),
         height: float = typer.Option(None, help="The person's stature in m (default: the pose model's scale)."),
         focal: float = typer.Option(None, help="Camera focal length in px (default: the image diagonal)."),
@@ -39,6 +42,8 @@ def register(app: typer.Typer) -> None:
             frames = FrameRange(start, end, stride)
             cfg = FitConfig(height_m=height, focal_px=focal, joint_cutoff_hz=cutoff, pin_feet=not no_pin_feet)
             kwargs = {"path": landmarks} if backend == "npz" and landmarks is not None else {}
+            if backend == "onnx":
+                kwargs = {"model": model}
             cache = None if backend == "npz" else landmarks
             cols = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
             with Progress(*cols, console=console, transient=True) as bar:

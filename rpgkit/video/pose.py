@@ -9,7 +9,10 @@ onto it, so the fitting code does not care which estimator ran. Built in:
 * ``npz``: landmarks computed elsewhere (e.g. by a GPU estimator) and saved with
   :func:`save_landmarks`; the frames are not decoded by a model at all.
 
-Others (a user-supplied ONNX model, GVHMR/WHAM results) register with :func:`register_backend`.
+* ``onnx``: a user-supplied ONNX model following the contract in :mod:`rpgkit.video.onnx_backend`.
+
+Others register with :func:`register_backend`. (GVHMR/WHAM results are SMPL already: they go to
+``rpgkit retarget --format gvhmr`` through :mod:`rpgkit.human`, with no landmark fitting.)
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from typing import Protocol
 
 import numpy as np
 
-from rpgkit.errors import MotionFormatError, UnknownNameError
+from rpgkit.errors import MotionFormatError, RpgkitError, UnknownNameError
 
 LANDMARK_NAMES: tuple[str, ...] = (
     "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
@@ -158,7 +161,9 @@ class NpzLandmarks:
 
     name = "npz"
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike | None = None) -> None:
+        if path is None:
+            raise RpgkitError("the npz pose backend replays a landmark file: give it with --landmarks FILE.npz")
         self.track = load_landmarks(path)
         self._t = 0
 
@@ -173,7 +178,14 @@ class NpzLandmarks:
         pass
 
 
-_BACKENDS: dict[str, Callable[..., PoseBackend]] = {"mediapipe": MediaPipePose, "npz": NpzLandmarks}
+def _onnx_backend(**kwargs) -> PoseBackend:
+    from rpgkit.video.onnx_backend import OnnxPose  # onnxruntime only when asked for
+
+    return OnnxPose(**kwargs)
+
+
+_BACKENDS: dict[str, Callable[..., PoseBackend]] = {"mediapipe": MediaPipePose, "npz": NpzLandmarks,
+                                                    "onnx": _onnx_backend}
 
 
 def register_backend(name: str, factory: Callable[..., PoseBackend]) -> None:
