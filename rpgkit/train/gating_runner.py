@@ -256,6 +256,7 @@ class GatingRunner:
                     "expert_actions": torch.zeros(T, N, M, J),
                     "actions": torch.zeros(T, N, 2 * M),  # sampled gate logits
                     "logp": torch.zeros(T, N),
+                    "mu": torch.zeros(T, N, 2 * M),
                     "values": torch.zeros(T, N),
                     "rewards": torch.zeros(T, N),
                     "dones": torch.zeros(T, N),
@@ -264,9 +265,6 @@ class GatingRunner:
                 }
                 for t in range(T):
                     g, c = self.gate_obs(obs), self.critic_obs(obs)
-                    self.gate_norm.update(g[:, : pol.obs_dim])
-                    self.critic_norm.update(c)
-                    self._sync_gate_norm()
                     with torch.no_grad():
                         ea = pol.expert_actions(g)
                         mu = pol.gate.logits(g).flatten(1)  # (N, 2M): explore in the gate's logit space
@@ -281,6 +279,7 @@ class GatingRunner:
                     buf["prev_ok"][t] = 0.0 if prev is None else 1.0
                     buf["gate_obs"][t], buf["critic_obs"][t], buf["expert_actions"][t] = g, c, ea
                     buf["actions"][t], buf["logp"][t], buf["values"][t], buf["weights"][t] = z, logp, v, w
+                    buf["mu"][t] = mu
                     obs, rew, dones, extras = env.step(a)
                     r_task = self.task_reward(w)
                     time_outs = extras["time_outs"].float()
@@ -297,6 +296,11 @@ class GatingRunner:
                 returns, adv = self._gae(buf["rewards"], buf["values"], buf["dones"], last_v)
                 collect_s = time.perf_counter() - t0
                 losses = self._update(buf, returns, adv)
+                # Normalizer statistics change only between iterations, so the log-probabilities of a
+                # rollout and of its update are computed under the same input normalization.
+                self.gate_norm.update(buf["gate_obs"][..., : pol.obs_dim].flatten(0, 1))
+                self.critic_norm.update(buf["critic_obs"].flatten(0, 1))
+                self._sync_gate_norm()
                 self.iteration += 1
                 self.env_steps += T * N
                 it_s = time.perf_counter() - t0
@@ -357,6 +361,7 @@ class GatingRunner:
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         n = ret.shape[0]
         mb = n // cfg.num_mini_batches
+        buf_std_old = self.log_std.detach().exp().clone()
         stats = {"surrogate_loss": 0.0, "value_loss": 0.0, "smooth_loss": 0.0, "kl": 0.0}
         count = 0
         for _ in range(cfg.num_learning_epochs):
@@ -386,10 +391,14 @@ class GatingRunner:
                 )
                 self.opt.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm)
+                # clip actor and critic separately: the value loss must not shrink the gate's step
+                nn.utils.clip_grad_norm_([*pol.gate.parameters(), self.log_std], cfg.max_grad_norm)
+                nn.utils.clip_grad_norm_(list(self.critic.parameters()), cfg.max_grad_norm)
                 self.opt.step()
-                with torch.no_grad():
-                    kl = (flat["logp"][idx] - logp).mean().abs().item()
+                with torch.no_grad():  # analytic KL(old || new) of the diagonal Gaussians, as rsl-rl
+                    mu_old, s_old = flat["mu"][idx], self.log_std.new_tensor(0.0) + buf_std_old
+                    kl = (torch.log(std / s_old) + (s_old**2 + (mu_old - mu) ** 2) / (2 * std**2) - 0.5)
+                    kl = kl.sum(-1).mean().item()
                 if kl > 2.0 * cfg.desired_kl:
                     self.lr = max(1e-5, self.lr / 1.5)
                 elif 0.0 < kl < 0.5 * cfg.desired_kl:
