@@ -200,3 +200,20 @@ def test_quality_report_detects_each_artifact():
     q[:, names.index("left_elbow_joint")] = 1.5
     q[:, names.index("left_shoulder_pitch_joint")] = -0.3
     assert quality_report(replace(m, joint_pos=q), contact=contact)["self_collision_frames"] > 0
+
+
+def test_mink_solver_tracks_like_the_qp_solver():
+    """The same problem through mink (cross-check): similar keypoint error, feet as well pinned."""
+    from rpgkit.human import HumanClip
+    from rpgkit.retarget import retarget_clip
+
+    j, _, fps = _walk(T=40)
+    names = tuple(j)
+    clip = HumanClip(fps=fps, joint_names=names, joints=np.stack([j[n] for n in names], axis=1))
+    qp = retarget_clip(clip, RetargetConfig()).report
+    mk = retarget_clip(clip, RetargetConfig(solver="mink")).report
+    assert abs(qp["pos_err_mean_mm"] - mk["pos_err_mean_mm"]) < 2 and qp["pos_err_mean_mm"] < 6
+    assert qp["foot_slide_frac"] == 0 and mk["foot_slide_frac"] <= 0.05
+    assert qp["joint_limit_violations"] == mk["joint_limit_violations"] == 0
+    with pytest.raises(Exception, match="valid solvers"):
+        RetargetConfig(solver="pinocchio")

@@ -45,6 +45,7 @@ def register(app: typer.Typer) -> None:
         bvh_preset: str = typer.Option("auto", "--bvh-preset", help="BVH names: auto, bandai, lafan1, cmu."),
         bvh_map: str = typer.Option(None, "--bvh-map", help="BVH mapping 'pelvis=Hips,left_hip=...' or .json."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Folder input: redo existing outputs."),
+        solver: str = typer.Option("qp", "--solver", help="IK solver: qp (fast, default) or mink (cross-check)."),
     ) -> None:
         """Retarget human motion to the G1 (contact-aware IK) and print a quality report."""
         console = Console()
@@ -59,7 +60,7 @@ def register(app: typer.Typer) -> None:
             mapping = parse_mapping(bvh_map)
             read = ReadOptions(fmt=fmt, height=height, body_model=str(body_model) if body_model else None,
                                bvh_preset=bvh_preset, bvh_map=tuple(mapping.items()) if mapping else None)
-            cfg = RetargetConfig(robot=robot)
+            cfg = RetargetConfig(robot=robot, solver=solver)
             if not input.exists():
                 raise RpgkitError(f"{input}: no such file or folder")
             columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),

@@ -6,6 +6,8 @@ from dataclasses import dataclass, fields, replace
 
 from rpgkit.errors import RpgkitError
 
+SOLVERS = ("qp", "mink")
+
 
 @dataclass(frozen=True)
 class RetargetConfig:
@@ -13,6 +15,8 @@ class RetargetConfig:
 
     Attributes:
         robot: ``g1_23dof`` or ``g1_29dof``.
+        solver: ``qp`` (rpgkit's own QP on MuJoCo Jacobians, fast) or ``mink`` (the same problem through
+            mink 1.3.0; ~4x slower, a cross-check).
         smoothing_hz: cut-off of the zero-lag (forward-backward) Butterworth filter on the human joints
             before IK [Hz]; 0 disables it.
         contact_height: a foot is in contact when its ankle or toe is within this height of its
@@ -34,6 +38,7 @@ class RetargetConfig:
     """
 
     robot: str = "g1_23dof"
+    solver: str = "qp"
     smoothing_hz: float = 6.0
     contact_height: float = 0.05
     contact_speed: float = 0.45
@@ -62,9 +67,11 @@ class RetargetConfig:
         from rpgkit.robot import g1
 
         g1.check_variant(self.robot)
+        if self.solver not in SOLVERS:
+            raise RpgkitError(f"unknown IK solver {self.solver!r}; valid solvers: {list(SOLVERS)}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 0:
+            if isinstance(v, int | float) and not isinstance(v, bool) and v < 0:
                 raise RpgkitError(f"RetargetConfig.{f.name} must be >= 0, got {v}")
         if self.iters < 1 or self.iters_first < 1:
             raise RpgkitError("RetargetConfig.iters and iters_first must be >= 1")

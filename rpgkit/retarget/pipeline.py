@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,8 +48,6 @@ def prepare_targets(clip: HumanClip, cfg: RetargetConfig, g1p: G1Proportions) ->
     contact = detect_contacts(joints, clip.fps, cfg.contact_height, cfg.contact_speed, cfg.contact_min_frames)
     tg = build_targets(joints, g1p, foot_rest_pitch(joints, contact))
     pos = pin_stance_feet(tg.pos, contact, g1p)
-    from dataclasses import replace
-
     return replace(tg, pos=pos), contact
 
 
@@ -66,16 +64,21 @@ def stance_weights(contact: np.ndarray, ramp: int) -> np.ndarray:
     return out
 
 
-_SOLVERS: dict[str, G1FrameIK] = {}
+_SOLVERS: dict = {}
 
 
-def _solver(cfg: RetargetConfig) -> G1FrameIK:
+def _solver(cfg: RetargetConfig):
     """One IK object per config and process (the compiled model is reused across clips); a few kept."""
     key = repr(cfg)
     if key not in _SOLVERS:
         if len(_SOLVERS) >= 4:
             _SOLVERS.pop(next(iter(_SOLVERS)))
-        _SOLVERS[key] = G1FrameIK(cfg)
+        if cfg.solver == "mink":
+            from rpgkit.retarget.ik_mink import MinkFrameIK
+
+            _SOLVERS[key] = MinkFrameIK(cfg)
+        else:
+            _SOLVERS[key] = G1FrameIK(cfg)
     ik = _SOLVERS[key]
     ik.qp_solves = ik.iterations = 0
     return ik
