@@ -227,6 +227,9 @@ def test_hostile_pickle_runs_nothing(tmp_path, writer):
     with pytest.raises(UnsafePickleError, match=r"evil\.pkl.*refusing to load global (posix|os)\.system"):
         import_motion(path)
     assert not marker.exists()
+    # the payload is live: an unrestricted load runs it (it only touches a file in tmp_path)
+    joblib.load(path) if writer == "joblib" else pickle.loads(path.read_bytes())
+    assert marker.exists()
 
 
 def test_object_arrays_refused(tmp_path):
