@@ -132,3 +132,15 @@ def test_config_from_yaml_with_overrides(tmp_path):
     path.write_text("sim_dt: 0.002\nfrction: 0.5\n")
     with pytest.raises(RpgkitError, match=r"unknown sim2sim fields \['frction'\].*friction"):
         Sim2SimConfig.from_yaml(path)
+
+
+def test_grounding_matches_rpgkit_train(rpgkit_data):
+    from rpgkit.deploy.reference import grounded_motion, load_reference
+    from rpgkit.train.motions import grounded
+
+    clip = "0-motions_raw_tairantestbed_smpl_video_jump_forward_level1_filter_amass.pkl"
+    m = load_reference(rpgkit_data / "asap/g1" / clip)
+    ours, theirs = grounded_motion(m), grounded(m)
+    assert ours.meta["ground_offset_m"] == pytest.approx(theirs.meta["ground_offset_m"], abs=1e-9)
+    assert ours.meta["ground_offset_m"] == pytest.approx(-0.068, abs=0.002)  # the jump clip floats 6.8 cm
+    np.testing.assert_allclose(ours.root_pos, theirs.root_pos)

@@ -94,14 +94,13 @@ def test_cli_all_tables_json_md_plots(tmp_path):
     out = tmp_path / "out"
     res = CliRunner().invoke(app, [
         "eval", "--method", "hold=hold", "--method", "zero=zero,zero", "--motions", str(tmp_path / "clips"),
-        "--table", "all", "--n", "2", "--json", str(out / "r.json"), "--md", str(out / "r.md"),
-        "--plots", str(out / "plots"),
+        "--table", "all", "--n", "2", "--sim-dt", "0.005", "--json", str(out / "r.json"), "--md", str(out / "r.md"),
     ])
     assert res.exit_code == 0, res.output
     assert "Table I" in res.output and "Table II" in res.output and "Table III" in res.output
     r = json.loads((out / "r.json").read_text())
     assert set(r) >= {"tracking", "success", "smoothness", "n", "seed", "sim_dt"}
-    assert r["n"] == 2 and r["sim_dt"] == 0.001 and r["seed"] == 0
+    assert r["n"] == 2 and r["sim_dt"] == 0.005 and r["seed"] == 0
     assert set(r["tracking"]["hold"]["stand"]) == {"E_mpjpe", "E_mpjae", "E_mpjve", "E_rootpe", "E_rootre",
                                                    "E_rootve", "success"}
     assert r["tracking"]["hold"]["stand"]["success"] == 1.0
@@ -109,6 +108,9 @@ def test_cli_all_tables_json_md_plots(tmp_path):
     assert r["success"]["hold"]["stand"]["wait"] == 1.0 and r["success"]["zero"]["wait"]["stand"] == 0.0
     assert isinstance(r["smoothness"]["hold"]["wait"]["stand"], float)
     assert "**Table II" in (out / "r.md").read_text()
+    res = CliRunner().invoke(app, ["eval", "--method", "hold=hold", "--motions", str(tmp_path / "clips" / "stand.npz"),
+                                   "--plots", str(out / "plots")])
+    assert res.exit_code == 0, res.output
     assert (out / "plots" / "tracking_hold_stand.png").stat().st_size > 10_000
 
 

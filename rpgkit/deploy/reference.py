@@ -54,11 +54,27 @@ def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]
 
 
-def grounded_motion(motion: RobotMotion) -> RobotMotion:
-    """``motion`` shifted vertically so its supporting foot stands on rpgkit's floor (``rpgkit train``'s rule)."""
-    from rpgkit.train.motions import grounded
+# Ankle-roll link height [m] of rpgkit's G1 standing on the floor (``rpgkit.train.motions``' constant;
+# kept here so evaluating ONNX policies does not import torch; tests check the two agree).
+STANDING_ANKLE_HEIGHT = 0.039
 
-    return grounded(motion)
+
+def grounded_motion(motion: RobotMotion, percentile: float = 25.0) -> RobotMotion:
+    """``motion`` shifted vertically so its supporting foot stands on rpgkit's floor.
+
+    ``rpgkit train``'s rule: the lower ankle of each frame, its lower quartile over the clip, is put at
+    the ankle height of the G1 standing on flat ground. The offset [m] is stored in ``meta``.
+    """
+    from dataclasses import replace
+
+    from rpgkit.robot import g1
+
+    m = motion if motion.body_pos_w is not None else motion.with_bodies()
+    feet = [list(m.body_names).index(n) for n in g1.FEET_BODY_NAMES]
+    dz = STANDING_ANKLE_HEIGHT - float(np.percentile(m.body_pos_w[:, feet, 2].min(axis=1), percentile))
+    shift = np.array([0.0, 0.0, dz])
+    return replace(m, root_pos=m.root_pos + shift, body_pos_w=m.body_pos_w + shift,
+                   meta={**m.meta, "ground_offset_m": dz})
 
 
 def load_reference(path: str | Path) -> RobotMotion:
