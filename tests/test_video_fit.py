@@ -128,3 +128,27 @@ def test_rotations_do_not_flip_on_noisy_landmarks(rpgkit_data, name):
     got = _rotation_rate_p99(fit.clip.poses, 30.0)
     truth = _rotation_rate_p99(z["poses"], 30.0)
     assert got.max() < 2.5 * truth.max() + 5.0, dict(zip(smpl.JOINT_NAMES, got.round(1), strict=True))
+
+
+@pytest.mark.parametrize("case", ["leading_gap", "one_detection", "three_frames", "low_fps"])
+def test_awkward_tracks_still_give_a_valid_clip(rpgkit_data, case):
+    from dataclasses import replace
+
+    _, track = _scene(rpgkit_data, "kick_level1")
+    det = track.detected.copy()
+    if case == "leading_gap":
+        det[:15] = False
+    elif case == "one_detection":
+        det[:] = False
+        det[50] = True
+    elif case == "three_frames":
+        track = replace(track, image_xy=track.image_xy[:3], world_xyz=track.world_xyz[:3],
+                        visibility=track.visibility[:3], detected=det[:3], frame_index=track.frame_index[:3])
+        det = det[:3]
+    elif case == "low_fps":
+        track = replace(track, fps=2.0)
+    track = replace(track, detected=det, world_xyz=np.where(det[:, None, None], track.world_xyz, np.nan))
+    fit = fit_track(track, FitConfig())
+    clip = fit.clip.validate()
+    assert np.isfinite(clip.joints).all() and clip.num_frames == len(det)
+    assert (clip.confidence[~det] == 0).all()
