@@ -106,7 +106,7 @@ def test_cli_file_and_folder(rpgkit_data, tmp_path):
     r = run("retarget", src / "punch_a.npz", "-o", out, "--report", tmp_path / "one.json", "--robot", "g1_29dof")
     assert r.returncode == 0, r.stderr
     rep = json.loads((tmp_path / "one.json").read_text())
-    assert set(REPORT_KEYS) <= set(rep) and rep["frames"] == 40 and "pos_err_mean_mm" in r.stdout
+    assert tuple(rep) == REPORT_KEYS and rep["frames"] == 40 and "pos_err_mean_mm" in r.stdout
     from rpgkit.motionlib import load_motion
 
     m = load_motion(out)

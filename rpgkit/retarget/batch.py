@@ -42,7 +42,7 @@ def retarget_file(src: str | Path, out: str | Path, cfg: RetargetConfig, read: R
     result = retarget_clip(clip, cfg, skill=skill or skill_from_path(src), progress=progress)
     result.motion.save(out)
     if report is not None:
-        write_json(Path(report), {"input": str(src), "output": str(out), **result.report})
+        write_json(Path(report), result.report)  # exactly the issue-3 keys
     if preview is not None:
         from rpgkit.retarget.preview import write_preview
 
