@@ -187,8 +187,7 @@ class Evaluation:
         out.update(n=self.n, seed=self.seed, sim_dt=self.config.sim_dt, skills=self.skills,
                    switch_window=list(self.switch_window),
                    units={k: metrics.UNITS[k] for k in (*metrics.TRACKING_KEYS, *metrics.BODY_KEYS, "E_maccj")},
-                   config={"obs_noise": self.config.obs_noise, "control_delay": self.config.control_delay,
-                           "friction": self.config.friction, "init": self.config.init})
+                   config={k: v for k, v in dataclasses.asdict(self.config).items() if k not in ("sim_dt", "seed")})
         return out
 
     def save_json(self, path: str | Path) -> Path:
