@@ -15,7 +15,6 @@ import argparse
 import csv
 import json
 import math
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -90,7 +89,6 @@ def main() -> None:
     ap.add_argument("--out", default=str(REPO / "runs/curve_hooks_punch"))
     ap.add_argument("--config", default=str(REPO / "benchmarks/train_cpu.yaml"))
     ap.add_argument("--minutes", type=float, default=60.0, help="wall-clock budget")
-    ap.add_argument("--chunk", type=int, default=50, help="iterations between budget checks")
     ap.add_argument("--plot-only", action="store_true")
     ap.add_argument("--name", default="train_learning_curve")
     args = ap.parse_args()
@@ -109,12 +107,9 @@ def main() -> None:
     if not args.plot_only:
         torch.set_num_threads(1)
         cfg = TrainConfig.from_yaml(args.config)
-        cfg = cfg.replace(rpg=dataclasses.replace(cfg.rpg, enabled=False), iterations=args.chunk)
-        t0 = time.time()
+        cfg = cfg.replace(rpg=dataclasses.replace(cfg.rpg, enabled=False), iterations=1_000_000)
         resume = (run / "runner_state.pt").is_file()
-        while time.time() - t0 < args.minutes * 60:
-            train_experts(args.motion, run, cfg, resume=resume)
-            resume = True
+        train_experts(args.motion, run, cfg, resume=resume, max_wall_s=args.minutes * 60)
     res = summarize(
         run, clip_s, REPO / f"benchmarks/results/{args.name}.png", f"{Path(args.motion).stem}: one expert, {run.name}"
     )

@@ -153,3 +153,10 @@ def test_cli_reports_bad_config_fields(tmp_path):
     )
     assert res.exit_code == 2
     assert "unknown field 'learning_rat'" in res.output and "learning_rate" in res.output
+
+
+def test_wall_time_budget_stops_early(lib, tmp_path):
+    r = make_runner(lib, tmp_path)
+    r.learn(100, max_wall_s=0.0)
+    assert r.iteration == 1 and (tmp_path / "experts/punch/latest.pt").is_file()
+    r.env.close()

@@ -127,7 +127,8 @@ class MultiExpertRunner:
         return actions, values, logp, mean, std
 
     # ------------------------------------------------------------------ training loop
-    def learn(self, iterations: int) -> None:
+    def learn(self, iterations: int, max_wall_s: float | None = None) -> None:
+        """Run ``iterations`` PPO iterations (fewer if ``max_wall_s`` seconds of wall time pass first)."""
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         pc, env = self.cfg.ppo, self.env
@@ -145,6 +146,7 @@ class MultiExpertRunner:
         )
         with progress:
             task = progress.add_task("", total=start_it + iterations, completed=start_it)
+            learn_t0 = time.perf_counter()
             for _ in range(iterations):
                 t0 = time.perf_counter()
                 buf_obs = TensorDict(
@@ -201,6 +203,8 @@ class MultiExpertRunner:
                 )
                 if self.iteration % self.cfg.save_interval == 0:
                     self.save()
+                if max_wall_s is not None and time.perf_counter() - learn_t0 > max_wall_s:
+                    break
         self.save()
         if self._writer is not None:
             self._writer.flush()
@@ -414,7 +418,12 @@ class MultiExpertRunner:
 
 
 def train_experts(
-    motions, run_dir: str | os.PathLike, cfg: TrainConfig, resume: bool = False, log: bool = True
+    motions,
+    run_dir: str | os.PathLike,
+    cfg: TrainConfig,
+    resume: bool = False,
+    log: bool = True,
+    max_wall_s: float | None = None,
 ) -> MultiExpertRunner:
     """Load ``motions`` (manifest, folder, file or list), build the env and train ``cfg.iterations``.
 
@@ -443,6 +452,6 @@ def train_experts(
     runner = MultiExpertRunner(env, cfg, run_dir, log=log)
     if resume:
         runner.resume()
-    runner.learn(cfg.iterations)
+    runner.learn(cfg.iterations, max_wall_s=max_wall_s)
     env.close()
     return runner
