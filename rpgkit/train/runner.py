@@ -159,6 +159,7 @@ class MultiExpertRunner:
                 buf_skill = torch.zeros(T, N, dtype=torch.long, device=self.device)
                 term_sums = torch.zeros(M, len(TRACKING_TERMS), device=self.device)
                 ep_logs: list[dict] = []
+                self._switches = 0
                 for t in range(T):
                     skill = env.skill.clone()
                     a, v, lp, mu, sd = self.act(obs, skill)
@@ -174,6 +175,7 @@ class MultiExpertRunner:
                     buf["done"][t] = dones.float()
                     terms = torch.stack([extras["reward_terms"][k] for k in TRACKING_TERMS], dim=-1)
                     term_sums.index_add_(0, skill, terms)
+                    self._switches += int(extras["switched"].sum())
                     if "episode" in extras:
                         ep_logs.append({**extras["episode"], "_n": int(dones.sum())})
                 collect_s = time.perf_counter() - t0
@@ -271,6 +273,7 @@ class MultiExpertRunner:
                 if k != "_n":
                     self._episode_stats[k] = sum(e[k] * e["_n"] for e in ep_logs) / n_ep
         row["episodes_done"] = n_ep
+        row["skill_switches"] = getattr(self, "_switches", 0)
         row["mean_episode_length"] = self._episode_stats.get("length", float("nan"))
         for k, v in self._episode_stats.items():
             if k != "length":
