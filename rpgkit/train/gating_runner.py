@@ -263,6 +263,7 @@ class GatingRunner:
                     "weights": torch.zeros(T, N, 2, M),
                     "task_rew": torch.zeros(T, N),
                 }
+                term_sums: dict[str, float] = {}
                 for t in range(T):
                     g, c = self.gate_obs(obs), self.critic_obs(obs)
                     with torch.no_grad():
@@ -286,6 +287,9 @@ class GatingRunner:
                     # time-outs are not failures: bootstrap with the value (rsl-rl's rule)
                     buf["rewards"][t] = rew + r_task + cfg.gamma * v * time_outs
                     buf["task_rew"][t] = r_task
+                    for k, val in extras.get("reward_terms", {}).items():  # per-step weighted share of each term
+                        wk = cfg.reward_weights.get(k, 0.0)
+                        term_sums[k] = term_sums.get(k, 0.0) + float(val.mean()) * wk * env.dt / T
                     buf["dones"][t] = dones.float()
                     # the next step's predecessor, unless this world was reset
                     self._prev_gate_obs = torch.where(dones[:, None], self.gate_obs(obs), g)
@@ -318,6 +322,7 @@ class GatingRunner:
                     "dones": float(buf["dones"].sum()),
                     "weight_change": float((w[1:] - w[:-1]).square().sum((-1, -2)).mean()),
                     "logit_std": float(self.log_std.detach().exp().mean()),
+                    **{f"r/{k}": v for k, v in term_sums.items()},
                     "learning_rate": self.lr,
                     **losses,
                 }
