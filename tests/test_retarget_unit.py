@@ -217,3 +217,15 @@ def test_mink_solver_tracks_like_the_qp_solver():
     assert qp["joint_limit_violations"] == mk["joint_limit_violations"] == 0
     with pytest.raises(Exception, match="valid solvers"):
         RetargetConfig(solver="pinocchio")
+
+
+def test_skeleton_without_toes_gets_flat_feet_facing_the_pelvis(g1p):
+    j, _, _ = _walk()
+    j = {k: v for k, v in j.items() if not k.endswith("_foot")}
+    tg = build_targets(j, g1p)
+    assert not tg.has_toes
+    k = KEYPOINT_NAMES.index
+    foot = tg.pos[:, k("left_toe")] - tg.pos[:, k("left_ankle_roll_link")]
+    np.testing.assert_allclose(np.linalg.norm(foot, axis=1), g1p.foot)
+    np.testing.assert_allclose(np.arctan2(-foot[:, 2], np.linalg.norm(foot[:, :2], axis=1)), g1p.foot_pitch)
+    assert (foot[:, 0] > 0.1).all()  # the walker faces +x
