@@ -36,7 +36,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(None, "-o", "--out", help="Output .npz (default INPUT_g1.npz), or folder."),
         fmt: str = typer.Option("auto", "--format", help="auto, amass, bvh, gvhmr or clip."),
         body_model: Path = typer.Option(None, "--body-model", help="SMPL/SMPL-H/SMPL-X model file or folder."),
-        height: float = typer.Option(None, "--height", help="Subject stature in metres for the built-in SMPL skeleton."),
+        height: float = typer.Option(None, "--height", help="Subject stature in metres (built-in SMPL skeleton)."),
         skill: str = typer.Option(None, "--skill", help="Skill label (default: from the file name)."),
         robot: str = typer.Option("g1_23dof", "--robot", help="g1_23dof or g1_29dof."),
         report: Path = typer.Option(None, "--report", help="Write the quality report as JSON here."),
