@@ -31,6 +31,7 @@ def main(frames: int = 150, repeats: int = 3) -> dict:
 
     if not VIDEO.is_file():
         sys.exit(f"missing {VIDEO} (set RPGKIT_DATA)")
+    load_before = os.getloadavg()[0]
     rng = FrameRange(0, frames)
     decoded = [rgb for _, rgb in VideoReader(VIDEO, rng)]
     h, w = decoded[0].shape[:2]
@@ -67,8 +68,11 @@ def main(frames: int = 150, repeats: int = 3) -> dict:
         "end_to_end_over_mediapipe": statistics.median(e2e) / statistics.median(base),
         "all": {"mediapipe_only": base, "end_to_end": e2e, "fitting_only": fit_fps},
         "detected_frac": float(np.mean(run.fit.track.detected)),
+        "load_average_1min": [load_before, os.getloadavg()[0]],  # other users of the 2 cores
     }
-    print(f"{VIDEO.name} {w}x{h}, {frames} frames, median of {repeats}:")
+    print(f"{VIDEO.name} {w}x{h}, {frames} frames, median of {repeats} "
+          f"(load average {res['load_average_1min'][0]:.1f} -> {res['load_average_1min'][1]:.1f} on "
+          f"{os.cpu_count()} cores):")
     print(f"  MediaPipe alone (baseline): {res['mediapipe_only_fps_median']:6.1f} frames/s")
     print(f"  rpgkit video end to end:    {res['end_to_end_fps_median']:6.1f} frames/s "
           f"(ratio {res['end_to_end_over_mediapipe']:.2f} of the baseline; target >= 30)")

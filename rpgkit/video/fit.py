@@ -54,7 +54,7 @@ class FitConfig:
     hand_cutoff_hz: float = 3.0  # the hand joints (from finger knuckle landmarks, the noisiest)
     root_cutoff_hz: float = 3.0  # zero-lag low-pass of the root track across the image
     depth_cutoff_hz: float = 1.5  # ... and along the camera axis, where the monocular depth is noisy
-    ik_iterations: int = 8
+    ik_iterations: int = 5  # per LM pass; the second (planted-feet) pass starts from the first
     contact_speed: float = 0.3  # m/s: 3D ankle speed under which feet count as still (gravity estimate)
     stand_speed: float = 0.15  # body heights/s: foot landmarks slower than this in the image stand still
     contact_height: float = 0.08  # m: a still foot is in contact if its sole is this close to the lowest
