@@ -104,3 +104,11 @@ def test_cli_truncated_video_is_a_clear_error(taiji, tmp_path):
     res = runner.invoke(app, ["video", str(cut), "-o", str(tmp_path / "x.npz")])
     text = " ".join(res.output.split())
     assert res.exit_code == 2 and "cut.mp4" in text and "Traceback" not in text
+
+
+def test_seeking_to_start_gives_the_same_frames_as_reading_through(taiji):
+    through = {i: f for i, f in VideoReader(taiji, FrameRange(0, 45)) if i in (40, 44)}
+    seeked = dict(VideoReader(taiji, FrameRange(40, 45, 4)))
+    assert sorted(seeked) == [40, 44]
+    for i in (40, 44):
+        np.testing.assert_array_equal(seeked[i], through[i])
