@@ -1,13 +1,16 @@
 """``rpgkit demo``: the main job end to end on data the project ships (datasets/samples/).
 
-Each step is a small function that calls the packages' public API and writes into the output folder;
-the summary (``summary.json``) records what each step measured. Steps that need a feature which is
-not installed are reported as skipped with the reason, never silently.
+Each step is a small function that calls the packages' public API, or runs an ``rpgkit`` command as a
+user would, and writes into the output folder; ``summary.json`` records what each step measured. A
+failing step stops the demo with its error.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -17,6 +20,7 @@ import mujoco
 import numpy as np
 from rich.console import Console
 
+from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import RobotMotion, load_motion
 
 SAMPLES = Path(__file__).resolve().parents[1] / "datasets" / "samples"
@@ -76,6 +80,53 @@ def step_pd_playback(cfg: DemoConfig, ctx: dict) -> dict:
             "fell": bool(np.min(heights) < 0.5), "mujoco_warnings": int(sum(w.number for w in d.warning))}
 
 
+def _rpgkit(*args: object) -> None:
+    """Run one ``rpgkit`` command as a user would (same interpreter); raise if it fails."""
+    cmd = [sys.executable, "-m", "rpgkit", *map(str, args)]
+    console.print(f"[dim]$ rpgkit {' '.join(map(str, args))}[/]")
+    proc = subprocess.run(cmd, check=False, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    if proc.returncode != 0:
+        raise RpgkitError(f"demo step failed: rpgkit {' '.join(map(str, args))} exited {proc.returncode}")
+
+
+def step_human_video(cfg: DemoConfig, ctx: dict) -> dict:
+    """Film the shipped keyframed human punch: a rendered mannequin video with known ground truth."""
+    from rpgkit.samples import human_punch_sample
+    from rpgkit.video.synthetic import render_mannequin_video
+
+    clip = human_punch_sample()
+    ctx["human_truth"] = clip
+    clip.save(cfg.out / "human_punch_truth.npz")
+    size = (640, 360) if cfg.quick else (1280, 720)
+    render_mannequin_video(clip.joints, clip.fps, cfg.out / "human_punch.mp4", size=size)
+    return {"video": str(cfg.out / "human_punch.mp4"), "frames": clip.num_frames, "size": size}
+
+
+def step_video_to_clip(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit video`: MediaPipe Pose + SMPL fitting on the mannequin video, scored against the truth."""
+    from rpgkit.human import load_human_clip
+    from rpgkit.video.synthetic import aligned_joint_error
+
+    _rpgkit("video", cfg.out / "human_punch.mp4", "-o", cfg.out / "human_punch_clip.npz",
+            "--report", cfg.out / "human_punch_video_report.json")
+    fitted = load_human_clip(cfg.out / "human_punch_clip.npz")
+    err = np.asarray(aligned_joint_error(fitted.joints, ctx["human_truth"].joints))
+    report = json.loads((cfg.out / "human_punch_video_report.json").read_text())
+    return {"clip": str(cfg.out / "human_punch_clip.npz"), "detected_frac": report["detected_frac"],
+            "reprojection_px_mean": report.get("reprojection_px_mean"),
+            "joint_err_vs_truth_mm": float(np.nanmean(err) * 1000)}
+
+
+def step_retarget(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit retarget`: the video clip to a G1 punch, with the quality report."""
+    out = cfg.out / "punch_from_video.npz"
+    _rpgkit("retarget", cfg.out / "human_punch_clip.npz", "-o", out, "--skill", "punch",
+            "--report", cfg.out / "punch_from_video_report.json")
+    report = json.loads((cfg.out / "punch_from_video_report.json").read_text())
+    keys = ("pos_err_mean_mm", "foot_slide_frac", "penetration_frac", "float_frac", "joint_limit_violations")
+    return {"motion": str(out), **{k: report[k] for k in keys if k in report}}
+
+
 def step_render(cfg: DemoConfig, ctx: dict) -> dict:
     """Render the reference motion to out/punch.mp4 (MuJoCo offscreen)."""
     if not cfg.video:
@@ -83,12 +134,16 @@ def step_render(cfg: DemoConfig, ctx: dict) -> dict:
     from rpgkit.motionlib.render import render_motion
 
     path = render_motion(ctx["motion"], cfg.out / "punch.mp4")
-    return {"video": str(path)}
+    _rpgkit("motion", "render", cfg.out / "punch_from_video.npz", "-o", cfg.out / "punch_from_video.mp4")
+    return {"videos": [str(path), str(cfg.out / "punch_from_video.mp4")]}
 
 
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("sample", step_sample),
     ("pd_playback", step_pd_playback),
+    ("human_video", step_human_video),
+    ("video_to_clip", step_video_to_clip),
+    ("retarget", step_retarget),
     ("render", step_render),
 )
 
@@ -100,10 +155,7 @@ def run_demo(cfg: DemoConfig) -> dict:
     for name, fn in STEPS:
         t0 = time.perf_counter()
         console.rule(f"[bold]demo: {name}[/] — {fn.__doc__.splitlines()[0]}")
-        try:
-            result = fn(cfg, ctx)
-        except ImportError as exc:  # a feature that is not built/installed yet
-            result = {"skipped": f"not available: {exc}"}
+        result = fn(cfg, ctx)
         result["seconds"] = round(time.perf_counter() - t0, 2)
         summary[name] = result
         console.print(result)

@@ -131,3 +131,87 @@ def _balance_on_planted_feet(robot, joint_pos: np.ndarray, iters: int = 4):
 def punch_sample() -> RobotMotion:
     """The demo's keyframed double punch (3 s at 30 fps)."""
     return keyframed_motion(PUNCH_KEYFRAMES, skill="punch")
+
+
+# --- A keyframed human (SMPL-24) punch, for the video -> retarget part of the demo -------------------
+# Bone directions in the SMPL body frame (x = the person's left, y = up, z = forward), per keyframe.
+_DOWN = (0.0, -1.0, 0.0)
+
+
+def _arm(side: int, upper, fore):
+    """side +1 = left, -1 = right; vectors given for the left arm and mirrored in x for the right."""
+    m = np.array([side, 1.0, 1.0])
+    return np.asarray(upper) * m, np.asarray(fore) * m
+
+
+_H_REST = {"l": _arm(1, (0.25, -0.97, 0.0), (0.2, -0.98, 0.1)), "r": _arm(-1, (0.25, -0.97, 0.0), (0.2, -0.98, 0.1)),
+           "twist": 0.0}
+_H_GUARD = {"l": _arm(1, (0.3, -0.7, 0.6), (-0.25, 0.8, 0.45)), "r": _arm(-1, (0.3, -0.7, 0.6), (-0.25, 0.8, 0.45)),
+            "twist": 0.0}
+_H_RPUNCH = {**_H_GUARD, "r": _arm(-1, (-0.15, 0.0, 1.0), (-0.15, 0.02, 1.0)), "twist": 0.35}
+_H_LPUNCH = {**_H_GUARD, "l": _arm(1, (-0.15, 0.0, 1.0), (-0.15, 0.02, 1.0)), "twist": -0.35}
+HUMAN_PUNCH_KEYFRAMES = ((0.0, _H_REST), (0.6, _H_GUARD), (0.9, _H_GUARD), (1.15, _H_RPUNCH), (1.5, _H_GUARD),
+                         (1.9, _H_GUARD), (2.15, _H_LPUNCH), (2.5, _H_GUARD), (3.0, _H_REST))
+
+
+def _align(a: np.ndarray, b: np.ndarray):
+    """The smallest rotation taking unit vector a to unit vector b."""
+    from scipy.spatial.transform import Rotation
+
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.dot(a, b))
+    if s < 1e-9:
+        return Rotation.identity()
+    return Rotation.from_rotvec(axis / s * np.arctan2(s, c))
+
+
+def human_punch_sample(fps: float = 30.0, height: float = 1.70):
+    """A keyframed SMPL-24 double punch (3 s): a human clip in rpgkit's format, feet on z = 0, facing -y.
+
+    Authored as bone directions per keyframe (blended, renormalised); each arm bone's global rotation
+    is the smallest rotation from its rest direction, so twist is zero; the spine twists about the up
+    axis for the punches. Poses are SMPL axis-angle (AMASS convention: the root carries y-up -> z-up).
+    """
+    from scipy.spatial.transform import Rotation
+
+    from rpgkit.human import HumanClip, smpl
+
+    offsets = smpl.builtin_offsets(height=height)
+    bone = offsets[1:] @ smpl.ZUP_FROM_SMPL  # rest bones in the SMPL model frame
+    J = {n: i for i, n in enumerate(smpl.JOINT_NAMES)}
+    times = np.array([k[0] for k in HUMAN_PUNCH_KEYFRAMES])
+    t = np.arange(int(round(times[-1] * fps)) + 1) / fps
+    seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    s = _quintic((t - times[seg]) / (times[seg + 1] - times[seg]))
+    T = len(t)
+    poses = np.zeros((T, 24, 3))
+    root = Rotation.from_euler("x", 90, degrees=True)  # SMPL y-up -> world z-up
+    for f in range(T):
+        k0, k1 = HUMAN_PUNCH_KEYFRAMES[seg[f]][1], HUMAN_PUNCH_KEYFRAMES[seg[f] + 1][1]
+        w = s[f]
+        glob = {n: Rotation.identity() for n in smpl.JOINT_NAMES}
+        twist = (1 - w) * k0["twist"] + w * k1["twist"]
+        spine = Rotation.from_euler("y", twist / 3)
+        glob["spine1"], glob["spine2"], glob["spine3"] = spine, spine * spine, spine * spine * spine
+        for n in ("neck", "head", "left_collar", "right_collar"):
+            glob[n] = glob["spine3"]
+        for side, key in (("left", "l"), ("right", "r")):
+            upper = (1 - w) * k0[key][0] + w * k1[key][0]
+            fore = (1 - w) * k0[key][1] + w * k1[key][1]
+            # Directions are given in the chest frame, so they turn with the spine twist.
+            glob[f"{side}_shoulder"] = glob["spine3"] * _align(bone[J[f"{side}_elbow"] - 1], upper)
+            glob[f"{side}_elbow"] = glob["spine3"] * _align(bone[J[f"{side}_wrist"] - 1], fore)
+            glob[f"{side}_wrist"] = glob[f"{side}_elbow"]
+            glob[f"{side}_hand"] = glob[f"{side}_elbow"]
+        for k, name in enumerate(smpl.JOINT_NAMES):
+            parent = smpl.PARENTS[k]
+            local = glob[name] if parent < 0 else glob[smpl.JOINT_NAMES[parent]].inv() * glob[name]
+            poses[f, k] = (root * local).as_rotvec() if parent < 0 else local.as_rotvec()
+    trans = np.zeros((T, 3))
+    joints = smpl.smpl_fk(poses, trans, offsets)
+    lift = -joints[:, [J["left_foot"], J["right_foot"]], 2].min() + 0.02  # SMPL foot joint ~2 cm above the sole
+    trans[:, 2] += lift
+    joints[..., 2] += lift
+    return HumanClip(fps=fps, joint_names=smpl.JOINT_NAMES, joints=joints, poses=poses.reshape(T, 72), trans=trans,
+                     betas=np.zeros(10), source="rpgkit keyframed human punch sample")
