@@ -68,3 +68,19 @@ def test_load_errors(tmp_path):
     np.savez(tmp_path / "partial.npz", fps=30.0, robot="g1_23dof")
     with pytest.raises(MotionFormatError, match="field 'joint_names': required field missing"):
         load_motion(tmp_path / "partial.npz")
+
+
+def test_atomic_write_leaves_nothing_on_error_and_is_readable(tmp_path):
+    import stat
+
+    from rpgkit.atomic import write_atomic
+
+    def broken(f):
+        f.write(b"partial")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        write_atomic(tmp_path / "x.bin", broken)
+    assert list(tmp_path.iterdir()) == []
+    out = write_atomic(tmp_path / "x.bin", lambda f: f.write(b"ok"))
+    assert out.read_bytes() == b"ok" and stat.S_IMODE(out.stat().st_mode) == 0o644

@@ -9,12 +9,12 @@ Keys: ``poses (T,72|156|165)`` axis-angle, ``trans (T,3)``, ``betas``, ``gender`
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from rpgkit.atomic import write_atomic
 from rpgkit.errors import MotionFormatError
 
 SCHEMA_VERSION = 1
@@ -108,16 +108,7 @@ class HumanClip:
         for key in ("poses", "trans", "confidence"):
             if getattr(self, key) is not None:
                 arrays[key] = np.asarray(getattr(self, key), dtype=np.float64)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(f, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_atomic(path, lambda f: np.savez_compressed(f, **arrays), suffix=".npz")
 
 
 def _str(x: np.ndarray) -> str:

@@ -9,12 +9,12 @@ Fields (DESIGN.md): ``fps``, ``robot`` ("g1_23dof" | "g1_29dof"), ``joint_names`
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from rpgkit.atomic import write_atomic
 from rpgkit.errors import MotionFormatError
 from rpgkit.robot import g1
 
@@ -85,16 +85,7 @@ class RobotMotion:
             arrays["body_quat_w"] = self.body_quat_w
         if self.contact is not None:
             arrays["contact"] = self.contact
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(f, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_atomic(path, lambda f: np.savez_compressed(f, **arrays), suffix=".npz")
 
 
 def _shape_error(path, name, expected, got) -> MotionFormatError:

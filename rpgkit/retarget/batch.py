@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.errors import RpgkitError
 from rpgkit.human.io import SUFFIXES, read_human_motion
 from rpgkit.retarget.config import RetargetConfig
@@ -26,10 +26,7 @@ class ReadOptions:
 
 
 def write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 def retarget_file(src: str | Path, out: str | Path, cfg: RetargetConfig, read: ReadOptions = ReadOptions(),

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Protocol
 
 import numpy as np
 
+from rpgkit.atomic import write_atomic
 from rpgkit.errors import MotionFormatError, RpgkitError, UnknownNameError
 
 LANDMARK_NAMES: tuple[str, ...] = (
@@ -209,20 +209,9 @@ _TRACK_KEYS = ("image_xy", "world_xyz", "visibility", "detected", "frame_index")
 
 def save_landmarks(track: LandmarkTrack, path: str | os.PathLike) -> Path:
     """Write a landmark track (``.npz``) atomically, with the landmark names stored beside the arrays."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **{k: getattr(track, k) for k in _TRACK_KEYS}, fps=track.fps,
-                 image_size=np.asarray(track.image_size), backend=np.asarray(track.backend),
-                 landmark_names=np.asarray(LANDMARK_NAMES))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_atomic(path, lambda f: np.savez(
+        f, **{k: getattr(track, k) for k in _TRACK_KEYS}, fps=track.fps, image_size=np.asarray(track.image_size),
+        backend=np.asarray(track.backend), landmark_names=np.asarray(LANDMARK_NAMES)), suffix=".npz")
 
 
 def load_landmarks(path: str | os.PathLike) -> LandmarkTrack:

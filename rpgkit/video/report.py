@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.video.fit import VideoFit, bone_length_cv
 from rpgkit.video.grounding import FEET, sole_heights
 from rpgkit.video.landmarks import DIRECT_JOINTS, LANDMARK_SUPPORT
@@ -85,16 +85,4 @@ def _stature(offsets: np.ndarray) -> float:
 
 def write_report(report: dict, path: str | os.PathLike) -> Path:
     """Write the report as JSON, atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(report, f, indent=2)
-            f.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text_atomic(path, json.dumps(report, indent=2) + "\n")

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from rpgkit.atomic import write_atomic
 from rpgkit.errors import MotionFormatError
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 from rpgkit.robot import g1
@@ -87,14 +87,4 @@ def convert_variant(motion: RobotMotion, variant: str | None) -> RobotMotion:
 
 def atomic_write(path: str | os.PathLike, write: Callable[[object], None], suffix: str) -> Path:
     """Call ``write(file)`` on a temp file next to ``path``, then rename it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomic(path, write, suffix=suffix)
