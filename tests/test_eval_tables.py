@@ -147,3 +147,21 @@ def test_evaluation_resumes_from_its_cache(tmp_path):
     # Other settings: the cache is not used.
     with pytest.raises(AssertionError, match="simulated again"):
         evaluate([Method("hold", _MustNotRun(), ("hold",))], skills, ("tracking",), n=3, cache_path=cache)
+
+
+def test_video_records_transitions_without_tracking(tmp_path):
+    from rpgkit.deploy.evaluate import Method, evaluate
+    from rpgkit.deploy.policy import ReferenceHoldPolicy
+
+    _write_clip(tmp_path / "a.npz", seconds=0.4)
+    _write_clip(tmp_path / "b.npz", seconds=0.4)
+    labels, steps = [], []
+
+    def factory(label):
+        labels.append(label)
+        return lambda model, data, step: steps.append(step)
+
+    evaluate([Method("hold", ReferenceHoldPolicy(), ("hold",))], load_skills(tmp_path), ("success",), n=2,
+             recorder_factory=factory)
+    assert labels == ["hold a -> a", "hold a -> b", "hold b -> a", "hold b -> b"]  # first trial of each pair
+    assert len(steps) > 4 * 20

@@ -278,7 +278,9 @@ def evaluate(
     rollouts: for every pair (a, b), ``n`` trials start a and switch to b at seeded random times in
     ``switch_window`` (fractions of a's clip), then run b to its end. Every rollout has its own seed
     (observation noise), so results do not depend on order. With ``cache_path`` finished rollouts are
-    stored as they complete and reused by a rerun with the same settings.
+    stored as they complete and reused by a rerun with the same settings. ``recorder_factory(label)``
+    gives a per-rollout recorder (video) for the tracking rollouts, or, without tracking, for the
+    first trial of each transition pair.
     """
     motions = load_skill_motions(skills, config.ground_reference)
     clips = [ReferenceClip(m, name=s.name) for m, s in zip(motions, skills, strict=True)]
@@ -322,7 +324,10 @@ def evaluate(
                         hit = cache.get(key)
                         if hit is None:
                             say(f"{m.name}: {name_a} -> {name_b} trial {i + 1}/{n}")
-                            r = runner.run(m.policy, Schedule((a, b), (float(ts),)),
+                            # Video: the first trial of each pair, when there are no tracking rollouts.
+                            rec = (recorder_factory(f"{m.name} {name_a} -> {name_b}")
+                                   if recorder_factory and i == 0 and "tracking" not in tables else None)
+                            r = runner.run(m.policy, Schedule((a, b), (float(ts),)), recorder=rec,
                                            seed=_trial_seed(seed, mi, a, b, i))
                             hit = {"fell": r.fell, "maccj": metrics.transition_smoothness(r)}
                             cache.put(key, hit)
@@ -404,7 +409,7 @@ def run_eval(
     if cache_path is not None and not resume:
         cache_path.unlink(missing_ok=True)
     ev = evaluate(parsed, skills, names, config, n=n, seed=seed, progress=progress, switch_window=(lo, hi),
-                  recorder_factory=recorder.recorder if recorder is not None and "tracking" in names else None,
+                  recorder_factory=recorder.recorder if recorder is not None else None,
                   cache_path=cache_path)
     result = ev.to_json()
     written: list[Path] = []
