@@ -144,3 +144,25 @@ def test_rpgkit_locomotion_onnx_round_trip(tmp_path, robot23):
     export_onnx(net, expert, tmp_path / "expert.onnx")
     with pytest.raises(RpgkitError, match="expected 'locomotion'"):
         OnnxLocomotionPolicy(tmp_path / "expert.onnx")
+
+
+@pytest.mark.slow
+def test_shipped_stand_policy_stands():
+    """rpgkit's own stand policy (datasets/policies/stand.pt) in the locomotion slot stands in MuJoCo."""
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(repo / "benchmarks"))
+    from ship_stand_policy import stand_time
+
+    from rpgkit.deploy.policy import ZeroActionPolicy
+    from rpgkit.deploy.session import load_locomotion_slot
+    from rpgkit.robot import load_robot
+
+    stand = load_locomotion_slot("stand")
+    assert stand.name.startswith("stand")
+    t_stand = stand_time(stand, 10.0)
+    t_zero = stand_time(ZeroActionPolicy(load_robot("g1_23dof", gains="pbhc", default_pose="pbhc")), 10.0)
+    assert t_zero < 2.0  # the PD stance alone falls: standing is the policy's doing
+    assert t_stand >= 10.0
