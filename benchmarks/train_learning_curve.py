@@ -25,6 +25,20 @@ def read_metrics(run: Path) -> list[dict]:
         return [{k: float(v) if v not in ("", "nan") else math.nan for k, v in r.items()} for r in csv.DictReader(f)]
 
 
+COMPACT_COLUMNS = ("iteration", "env_steps", "wall_s", "env_steps_per_s", "mean_episode_length", "mean_tracking",
+                   "mean_reward", "penalty_scale", "body_dist_limit")
+
+
+def write_compact_csv(run: Path, path: Path) -> None:
+    """The headline columns of RUN/metrics.csv (small enough to commit)."""
+    rows = read_metrics(run)
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COMPACT_COLUMNS)
+        for r in rows:
+            w.writerow([f"{r.get(c, math.nan):.6g}" for c in COMPACT_COLUMNS])
+
+
 def smooth(x: list[float], k: int = 20) -> list[float]:
     out, acc = [], []
     for v in x:
@@ -114,6 +128,7 @@ def main() -> None:
         run, clip_s, REPO / f"benchmarks/results/{args.name}.png", f"{Path(args.motion).stem}: one expert, {run.name}"
     )
     (REPO / f"benchmarks/results/{args.name}.json").write_text(json.dumps(res, indent=2))
+    write_compact_csv(run, REPO / f"benchmarks/results/{args.name}.csv")
     print(json.dumps(res, indent=2))
 
 
