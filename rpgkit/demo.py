@@ -138,6 +138,48 @@ def step_render(cfg: DemoConfig, ctx: dict) -> dict:
     return {"videos": [str(path), str(cfg.out / "punch_from_video.mp4")]}
 
 
+def step_train(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit train experts`: one PPO expert per skill (keyframed punch, video punch) with RPG randomization."""
+    manifest = cfg.out / "skills.yaml"
+    manifest.write_text("motions:\n  - {file: punch.npz, skill: punch}\n"
+                        "  - {file: punch_from_video.npz, skill: video_punch}\n")
+    ctx["manifest"] = manifest
+    iters, envs = (2, 8) if cfg.quick else (40, 64)
+    _rpgkit("train", "experts", "--motions", manifest, "--out", cfg.out / "run", "--iterations", iters,
+            "--num-envs", envs, "--seed", 0)
+    metrics = (cfg.out / "run" / "metrics.csv").read_text().splitlines()
+    header, last = metrics[0].split(","), metrics[-1].split(",")
+    row = dict(zip(header, last, strict=False))
+    return {"run": str(cfg.out / "run"), "iterations": iters, "num_envs": envs,
+            **{k: float(row[k]) for k in ("env_steps", "mean_reward", "mean_episode_length") if k in row}}
+
+
+def step_eval(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit eval`: sim2sim at 1 kHz with its own PD loop, the paper's Tables I-III for the trained experts."""
+    experts = cfg.out / "run" / "experts"
+    policies = ",".join(str(experts / s / "latest.pt") for s in ("punch", "video_punch"))
+    _rpgkit("eval", "--table", "all", "--method", f"rpg={policies}", "--motions", ctx["manifest"],
+            "--n", 2 if cfg.quick else 5, "--json", cfg.out / "tables.json", "--md", cfg.out / "tables.md")
+    tables = json.loads((cfg.out / "tables.json").read_text())
+    return {"tables": str(cfg.out / "tables.md"), "tracking": tables.get("tracking", {}).get("rpg")}
+
+
+def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit deploy`: stand by default, hold a skill button, switch mid-skill; then ONNX export."""
+    script = cfg.out / "combo.yaml"
+    script.write_text("duration: 8.0\nevents:\n  - {at: 0.0, stand: true}\n  - {at: 1.0, hold: punch}\n"
+                      "  - {at: 2.5, hold: video_punch}\n  - {at: 4.5, release: true}\n")
+    args = ["deploy", "sim", "--policy", cfg.out / "run", "--motions", ctx["manifest"], "--script", script,
+            "--report", cfg.out / "deploy.json"]
+    if cfg.video:
+        args += ["--video", cfg.out / "deploy.mp4"]
+    _rpgkit(*args)
+    _rpgkit("deploy", "export", cfg.out / "run", "--skill", "punch", "-o", cfg.out / "punch_expert.onnx")
+    report = json.loads((cfg.out / "deploy.json").read_text())
+    return {"report": str(cfg.out / "deploy.json"), "onnx": str(cfg.out / "punch_expert.onnx"),
+            **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report}}
+
+
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("sample", step_sample),
     ("pd_playback", step_pd_playback),
@@ -145,6 +187,9 @@ STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("video_to_clip", step_video_to_clip),
     ("retarget", step_retarget),
     ("render", step_render),
+    ("train", step_train),
+    ("eval", step_eval),
+    ("deploy", step_deploy),
 )
 
 

@@ -1,0 +1,25 @@
+"""`rpgkit demo --quick` runs the whole pipeline on the project's own samples (no third-party data)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.mark.slow
+def test_demo_quick_end_to_end(tmp_path):
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, "-m", "rpgkit", "demo", "--quick", "--no-video", "--out", str(out)],
+                          capture_output=True, text=True, timeout=1200, check=False)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["pd_playback"]["fell"] is False and s["pd_playback"]["mujoco_warnings"] == 0
+    assert s["video_to_clip"]["detected_frac"] == 1.0
+    assert s["video_to_clip"]["joint_err_vs_truth_mm"] < 200  # mannequin video: MediaPipe + fitting, aligned
+    assert s["retarget"]["foot_slide_frac"] <= 0.02 and s["retarget"]["penetration_frac"] == 0.0
+    assert s["retarget"]["pos_err_mean_mm"] < 30
+    assert set(s["eval"]["tracking"]) == {"punch", "video_punch"}
+    for name in ("punch.npz", "human_punch.mp4", "human_punch_clip.npz", "punch_from_video.npz", "tables.md",
+                 "deploy.json", "punch_expert.onnx", "run/metrics.csv"):
+        assert (out / name).is_file(), name
