@@ -13,33 +13,11 @@ import mujoco
 import numpy as np
 
 from rpgkit.errors import RpgkitError
+from rpgkit.robot import g1
 
 # Links whose masses are randomized (the critic sees their scales): the 24 bodies less the two light
 # waist intermediates (0.21 and 0.09 kg) -> the paper's 22 values.
-MASS_RANDOMIZED_LINKS = (
-    "pelvis",
-    "left_hip_pitch_link",
-    "left_hip_roll_link",
-    "left_hip_yaw_link",
-    "left_knee_link",
-    "left_ankle_pitch_link",
-    "left_ankle_roll_link",
-    "right_hip_pitch_link",
-    "right_hip_roll_link",
-    "right_hip_yaw_link",
-    "right_knee_link",
-    "right_ankle_pitch_link",
-    "right_ankle_roll_link",
-    "torso_link",
-    "left_shoulder_pitch_link",
-    "left_shoulder_roll_link",
-    "left_shoulder_yaw_link",
-    "left_elbow_link",
-    "right_shoulder_pitch_link",
-    "right_shoulder_roll_link",
-    "right_shoulder_yaw_link",
-    "right_elbow_link",
-)
+MASS_RANDOMIZED_LINKS = tuple(n for n in g1.BODY_NAMES_24 if n not in ("waist_yaw_link", "waist_roll_link"))
 COM_RANDOMIZED_LINK = "torso_link"  # the "base" whose CoM is offset (as ASAP/PBHC do)
 
 

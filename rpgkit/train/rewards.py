@@ -20,23 +20,12 @@ from dataclasses import dataclass, field
 
 import torch
 
+from rpgkit.robot import g1
 from rpgkit.train.rotations import quat_angle, quat_conj, quat_mul
 
-# Names of the 27 tracked points grouped as the reward needs them.
-UPPER_BODY_POINTS = (
-    "left_shoulder_pitch_link",
-    "left_shoulder_roll_link",
-    "left_shoulder_yaw_link",
-    "left_elbow_link",
-    "right_shoulder_pitch_link",
-    "right_shoulder_roll_link",
-    "right_shoulder_yaw_link",
-    "right_elbow_link",
-    "left_hand_link",
-    "right_hand_link",
-    "head_link",
-)
-FEET_POINTS = ("left_ankle_roll_link", "right_ankle_roll_link")
+# Names of the 27 tracked points grouped as the reward needs them (arms + hands + head; feet).
+UPPER_BODY_POINTS = g1.UPPER_BODY_POINTS
+FEET_POINTS = g1.FEET_BODY_NAMES
 
 TRACKING_TERMS = (
     "joint_pos",
