@@ -313,3 +313,19 @@ def test_real_clips_on_both_variants(rpgkit_data, tmp_path):
     # the locked wrists do not move the tracked points (hands sit on the elbow frames)
     assert torch.allclose(c.body_pos, a.body_pos, atol=1e-5)
     assert lib23.lengths[0].item() == pytest.approx(174 / 30)
+
+
+def test_manifest_expands_rpgkit_data(tmp_path, monkeypatch):
+    from rpgkit.errors import MotionFormatError
+    from rpgkit.motionlib import MotionLib
+    from rpgkit.samples import punch_sample
+
+    punch_sample().save(tmp_path / "data" / "p.npz")
+    manifest = tmp_path / "m.yaml"
+    manifest.write_text("motions:\n  - {file: \"${RPGKIT_DATA}/p.npz\", skill: punch}\n")
+    monkeypatch.delenv("RPGKIT_DATA", raising=False)
+    with pytest.raises(MotionFormatError, match=r"motions\[0\]\.file.*RPGKIT_DATA, which is not set"):
+        MotionLib.load(manifest)
+    monkeypatch.setenv("RPGKIT_DATA", str(tmp_path / "data"))
+    lib = MotionLib.load(manifest)
+    assert lib.num_motions == 1 and lib.skills == ["punch"]

@@ -391,7 +391,12 @@ def _read_manifest(path: Path) -> list[RobotMotion]:
         unknown = sorted(set(entry) - {"file", "skill", "name"})
         if unknown:
             raise MotionFormatError(path, f"motions[{i}]", f"unknown keys {unknown}; valid: ['file', 'skill', 'name']")
-        f = (path.parent / str(entry["file"])).resolve()
+        raw = str(entry["file"])
+        if "RPGKIT_DATA" in raw and "RPGKIT_DATA" not in os.environ:
+            raise MotionFormatError(path, f"motions[{i}].file",
+                                    f"{raw!r} uses $RPGKIT_DATA, which is not set (point it at the real-data folder)")
+        # Environment variables (e.g. ${RPGKIT_DATA}) expand; relative paths are relative to the manifest.
+        f = (path.parent / os.path.expandvars(raw)).resolve()
         if not f.is_file():
             raise MotionFormatError(path, f"motions[{i}].file", f"{f} not found")
         for m in import_motions(f):
