@@ -29,8 +29,13 @@ test: install
 lint: install
 	$(BIN)/ruff check rpgkit tests benchmarks
 
+# The speed/quality benchmarks (each prints a figure and a ratio to a baseline run alongside it).
+# Training-evidence scripts (benchmarks/train_*.py, gating_combo.py) run for a set wall-clock budget: run them by hand.
+BENCHMARKS := robot_step motionlib_query sim_throughput retarget_speed retarget_vs_phc video_speed \
+	eval_runner_speed deploy_step_latency
+
 bench: install
-	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
+	for b in $(BENCHMARKS); do $(BIN)/python benchmarks/$$b.py || exit 1; done
 
 clean:
 	rm -rf $(VENV) out
