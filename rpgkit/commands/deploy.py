@@ -13,6 +13,16 @@ if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen video (read when mujoco is imported)
 
 
+def _pipeline(policy, motions, locomotion, script, keyboard, gamepad):
+    """Skills, the control pipeline over the locomotion slot, and the command source (sim and robot alike)."""
+    from rpgkit.deploy.pipeline import ControlPipeline
+    from rpgkit.deploy.session import command_source, load_locomotion_slot, load_skill_library
+
+    skills = load_skill_library(policy, motions)
+    pipe = ControlPipeline(skills, load_locomotion_slot(locomotion))
+    return skills, pipe, command_source(str(script) if script else None, keyboard, gamepad, skills.names)
+
+
 def register(app: typer.Typer) -> None:
     deploy_app = typer.Typer(
         help="Run skills and locomotion like a game: sim, ONNX export, robot.", no_args_is_help=True
@@ -49,13 +59,10 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rich.console import Console
 
-            from rpgkit.deploy.pipeline import ControlPipeline, SimConfig, run_sim
-            from rpgkit.deploy.session import command_source, load_locomotion_slot, load_skill_library, write_report
+            from rpgkit.deploy.pipeline import SimConfig, run_sim
+            from rpgkit.deploy.session import write_report
 
-            skills = load_skill_library(policy, motions)
-            loco = load_locomotion_slot(locomotion)
-            pipe = ControlPipeline(skills, loco)
-            source = command_source(str(script) if script else None, keyboard, gamepad, skills.names)
+            skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)
             show = viewer if viewer is not None else (bool(os.environ.get("DISPLAY")) and video is None)
             rep = run_sim(
                 pipe,
@@ -69,7 +76,7 @@ def register(app: typer.Typer) -> None:
             s = rep.summary()
             con = Console()
             con.print(
-                f"skills {list(skills.names)}; locomotion {loco.name}; {s['duration_s']} s simulated; "
+                f"skills {list(skills.names)}; locomotion {pipe.locomotion.name}; {s['duration_s']} s simulated; "
                 f"falls: {s['falls']} {s['fall_times_s'] or ''}"
             )
             for e in s["switches"]:
@@ -113,14 +120,10 @@ def register(app: typer.Typer) -> None:
         """Run the pipeline on a Unitree G1 through unitree_sdk2py (dry run by default)."""
         with user_errors():
             from rpgkit.deploy.bridge import DryRunDds, RobotBridge, UnitreeSdk2Dds, standing_lowstate
-            from rpgkit.deploy.pipeline import ControlPipeline
-            from rpgkit.deploy.session import command_source, load_locomotion_slot, load_skill_library, run_robot
+            from rpgkit.deploy.session import run_robot
             from rpgkit.robot import load_robot
 
-            skills = load_skill_library(policy, motions)
-            loco = load_locomotion_slot(locomotion)
-            pipe = ControlPipeline(skills, loco)
-            source = command_source(str(script) if script else None, keyboard, gamepad, skills.names)
+            skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)
             r = load_robot("g1_23dof")
             dds = DryRunDds(standing_q=standing_lowstate(r, 0.0).q) if dry_run else UnitreeSdk2Dds(interface)
             seen = run_robot(pipe, RobotBridge(r, dds), source, duration=duration)
