@@ -133,6 +133,10 @@ def test_resume_continues_the_run(tmp_path):
     cfg = tiny_cfg()
     train_experts(SAMPLE, tmp_path, cfg, log=False)
     r = train_experts(SAMPLE, tmp_path, cfg, resume=True, log=False)
+    import yaml
+
+    # the run remembers its motions, so `train gating` / `deploy` need no --motions
+    assert yaml.safe_load((tmp_path / "config.yaml").read_text())["motions"] == str(SAMPLE)
     assert r.iteration == 2 and (tmp_path / "experts/punch/model_2.pt").is_file()
     assert len(list(csv.DictReader((tmp_path / "metrics.csv").open()))) == 2
     from rpgkit.errors import RpgkitError
@@ -160,3 +164,24 @@ def test_wall_time_budget_stops_early(lib, tmp_path):
     r.learn(100, max_wall_s=0.0)
     assert r.iteration == 1 and (tmp_path / "experts/punch/latest.pt").is_file()
     r.env.close()
+
+
+def test_init_from_starts_every_expert_from_one_actor(tmp_path):
+    import dataclasses
+
+    from rpgkit.errors import RpgkitError
+
+    cfg = tiny_cfg()
+    src = train_experts(SAMPLE, tmp_path / "src", cfg, log=False)
+    src_actor = src.algs[0].actor
+    ppo = dataclasses.replace(cfg.ppo, init_noise_std=0.25)
+    init = str(tmp_path / "src/experts/punch/policy.pt")
+    r = train_experts(two_skill_lib().motions, tmp_path / "dst", cfg.replace(iterations=0, init_from=init, ppo=ppo), log=False)
+    obs = r.env.get_observations()
+    for alg in r.algs:  # both experts act exactly like the source (weights and normalizer) ...
+        torch.testing.assert_close(alg.actor(obs), src_actor(obs))
+        # ... with the noise restarted at this run's init_noise_std
+        torch.testing.assert_close(alg.actor.distribution.std_param.detach(), torch.full((23,), 0.25))
+    wide = dataclasses.replace(cfg.ppo, actor_hidden_dims=(64, 32))
+    with pytest.raises(RpgkitError, match=r"init_from .*actor_hidden_dims"):
+        train_experts(SAMPLE, tmp_path / "bad", cfg.replace(init_from=init, ppo=wide), log=False)

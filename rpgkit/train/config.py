@@ -124,6 +124,10 @@ class TrainConfig:
     device: str = "cpu"
     save_interval: int = 50
     torch_threads: int = 1
+    # Expert checkpoint whose actor (weights + observation normalizer) starts every expert; the action
+    # noise restarts at ppo.init_noise_std and the critics start fresh. A balancing policy (e.g.
+    # datasets/policies/stand.pt) spares a small CPU run the ~1 M steps of learning not to fall.
+    init_from: str | None = None
     env: EnvConfig = field(default_factory=EnvConfig)
     rpg: RPGConfig = field(default_factory=RPGConfig)
     obs: ObsConfig = field(default_factory=ObsConfig)

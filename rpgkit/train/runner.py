@@ -101,6 +101,9 @@ class MultiExpertRunner:
         self.wall_s = 0.0
         self._writer = None
         self._episode_stats: dict[str, float] = {}
+        # Where the reference motions came from (a manifest/folder/file path), stored in config.yaml so
+        # that `train gating` and `deploy` find them without --motions.
+        self.motions_source: str | None = None
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
@@ -298,7 +301,13 @@ class MultiExpertRunner:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         cfg_path = self.run_dir / "config.yaml"
         text = yaml.safe_dump(
-            {"config": self.cfg.to_dict(), "skills": self.skills, "git_revision": git_revision()}, sort_keys=False
+            {
+                "config": self.cfg.to_dict(),
+                "skills": self.skills,
+                **({"motions": self.motions_source} if self.motions_source else {}),
+                "git_revision": git_revision(),
+            },
+            sort_keys=False,
         )
         tmp = cfg_path.with_suffix(".yaml.tmp")
         tmp.write_text(text)
@@ -396,6 +405,38 @@ class MultiExpertRunner:
             self.run_dir / "runner_state.pt",
         )
 
+    def initialize_from(self, path: str | os.PathLike) -> None:
+        """Start every expert's actor from the actor of the expert checkpoint ``path`` (``init_from``).
+
+        The checkpoint must share joint order, actor observation layout, gains and MLP widths; its action
+        noise is replaced by ``ppo.init_noise_std`` and the critics keep their fresh initialization.
+        """
+        from rpgkit.train.checkpoint import load_expert_checkpoint
+
+        path = Path(path)
+        ck = load_expert_checkpoint(path)
+        env, pc = self.env, self.cfg.ppo
+        checks = {
+            "joint_names": (list(ck["joint_names"]), list(env.robot.joint_names)),
+            "obs_layout.policy": (
+                [tuple(x) for x in ck["obs_layout"]["policy"]],
+                [tuple(x) for x in env.obs_layout["policy"]],
+            ),
+            "actor_hidden_dims": (list(ck["actor_hidden_dims"]), list(pc.actor_hidden_dims)),
+            "kp": ([round(float(x), 6) for x in ck["kp"]], [round(float(x), 6) for x in env.robot.kp]),
+        }
+        for name, (theirs, ours) in checks.items():
+            if theirs != ours:
+                raise RpgkitError(
+                    f"init_from {path}: field {name} differs from this run's ({theirs!r:.120} vs {ours!r:.120}); "
+                    "the checkpoint must come from a run with the same robot, gains, observations and network"
+                )
+        state = dict(ck["actor_state_dict"])
+        std_key = "distribution.std_param"
+        for alg in self.algs:
+            state[std_key] = torch.full_like(alg.actor.state_dict()[std_key], pc.init_noise_std)
+            alg.actor.load_state_dict(state, strict=True)
+
     def resume(self) -> None:
         """Load every expert's ``latest.pt`` and the runner state of ``run_dir``."""
         state_path = self.run_dir / "runner_state.pt"
@@ -453,8 +494,12 @@ def train_experts(
         lib = grounded_library(lib)
     env = TrackingEnv(lib, cfg)
     runner = MultiExpertRunner(env, cfg, run_dir, log=log)
+    if isinstance(motions, (str, os.PathLike)):
+        runner.motions_source = str(motions)
     if resume:
         runner.resume()
+    elif cfg.init_from:
+        runner.initialize_from(cfg.init_from)
     runner.learn(cfg.iterations, max_wall_s=max_wall_s)
     env.close()
     return runner
