@@ -176,7 +176,9 @@ def test_init_from_starts_every_expert_from_one_actor(tmp_path):
     src_actor = src.algs[0].actor
     ppo = dataclasses.replace(cfg.ppo, init_noise_std=0.25)
     init = str(tmp_path / "src/experts/punch/policy.pt")
-    r = train_experts(two_skill_lib().motions, tmp_path / "dst", cfg.replace(iterations=0, init_from=init, ppo=ppo), log=False)
+    r = train_experts(
+        two_skill_lib().motions, tmp_path / "dst", cfg.replace(iterations=0, init_from=init, ppo=ppo), log=False
+    )
     obs = r.env.get_observations()
     for alg in r.algs:  # both experts act exactly like the source (weights and normalizer) ...
         torch.testing.assert_close(alg.actor(obs), src_actor(obs))
