@@ -206,6 +206,8 @@ class GatingRunner:
         self._prev_gate_obs: torch.Tensor | None = None
         self._writer = None
         self._ep_len = float("nan")
+        # Where the experts and motions came from (stored in config.yaml for evaluation scripts).
+        self.sources: dict[str, str] = {}
 
     # ------------------------------------------------------------------ pieces
     def gate_obs(self, obs) -> torch.Tensor:
@@ -402,7 +404,7 @@ class GatingRunner:
                 self.opt.step()
                 with torch.no_grad():  # analytic KL(old || new) of the diagonal Gaussians, as rsl-rl
                     mu_old, s_old = flat["mu"][idx], self.log_std.new_tensor(0.0) + buf_std_old
-                    kl = (torch.log(std / s_old) + (s_old**2 + (mu_old - mu) ** 2) / (2 * std**2) - 0.5)
+                    kl = torch.log(std / s_old) + (s_old**2 + (mu_old - mu) ** 2) / (2 * std**2) - 0.5
                     kl = kl.sum(-1).mean().item()
                 if kl > 2.0 * cfg.desired_kl:
                     self.lr = max(1e-5, self.lr / 1.5)
@@ -423,7 +425,12 @@ class GatingRunner:
         from rpgkit.train.checkpoint import git_revision
 
         text = yaml.safe_dump(
-            {"gating": self.cfg.to_dict(), "skills": list(self.policy.skills), "git_revision": git_revision()},
+            {
+                "gating": self.cfg.to_dict(),
+                "skills": list(self.policy.skills),
+                **self.sources,
+                "git_revision": git_revision(),
+            },
             sort_keys=False,
         )
         p = self.run_dir / "config.yaml"
@@ -517,12 +524,37 @@ def train_gating(
             run stored in its ``config.yaml``.
         skills: subset of the run's skills (default all), in this order.
     """
+    out = Path(out)
+    if resume:
+        if not (out / "gating" / "latest.pt").is_file():
+            raise RpgkitError(f"--resume: {out / 'gating' / 'latest.pt'} not found")
+        saved = yaml.safe_load((out / "config.yaml").read_text())
+        cfg = GatingConfig.from_dict({**saved["gating"], "iterations": cfg.iterations}, str(out / "config.yaml"))
+        skills = skills or saved.get("skills")
+    elif (out / "gating" / "latest.pt").is_file():
+        raise RpgkitError(f"{out} already holds a gating run; pass --resume to continue it or choose another --out")
+    torch.set_num_threads(cfg.torch_threads)
+    env, policy, ckpts, chosen = build_gating_env(experts_dir, cfg, motions, skills)
+    runner = GatingRunner(env, policy, cfg, out, ckpts, chosen, log=log)
+    runner.sources = {"experts": str(experts_dir), **({"motions": str(motions)} if motions else {})}
+    if resume:
+        runner.resume()
+    runner.learn(cfg.iterations)
+    env.close()
+    return runner
+
+
+def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=None, skills: list[str] | None = None):
+    """``(env, policy, expert_checkpoints, motions)`` for gating over the experts of ``experts_dir``:
+    the experts' tracking env (their TrainConfig with ``cfg``'s worlds, seed and w^g reward weights) over
+    the clips of ``skills`` (default: every skill with both an expert and a motion, in the motions' order),
+    and a fresh :class:`GatedPolicy` (uniform gate)."""
     from rpgkit.motionlib import MotionLib
     from rpgkit.train.checkpoint import ExpertPolicy, load_expert_checkpoint
     from rpgkit.train.config import TrainConfig
     from rpgkit.train.env import TrackingEnv
 
-    experts_dir, out = Path(experts_dir), Path(out)
+    experts_dir = Path(experts_dir)
     stored = experts_dir / "config.yaml"
     if not stored.is_file():
         raise RpgkitError(f"--experts {experts_dir}: no config.yaml (is this an `rpgkit train experts` run folder?)")
@@ -534,15 +566,6 @@ def train_gating(
     motions = motions or run.get("motions")
     if motions is None:
         raise RpgkitError(f"{stored} does not say which motions the experts tracked; pass --motions FILE")
-    if resume:
-        if not (out / "gating" / "latest.pt").is_file():
-            raise RpgkitError(f"--resume: {out / 'gating' / 'latest.pt'} not found")
-        saved = yaml.safe_load((out / "config.yaml").read_text())
-        cfg = GatingConfig.from_dict({**saved["gating"], "iterations": cfg.iterations}, str(out / "config.yaml"))
-        skills = skills or saved.get("skills")
-    elif (out / "gating" / "latest.pt").is_file():
-        raise RpgkitError(f"{out} already holds a gating run; pass --resume to continue it or choose another --out")
-    torch.set_num_threads(cfg.torch_threads)
     tcfg = TrainConfig.from_dict(run["config"], str(stored))
     lib_all = MotionLib.load(motions, robot=tcfg.robot, device=cfg.device)
     order = list(skills) if skills else [s for s in lib_all.skill_names if s in available]
@@ -580,9 +603,4 @@ def train_gating(
             "the tracking env's actor observation layout differs from the experts'; "
             "retrain the experts with this rpgkit version"
         )
-    runner = GatingRunner(env, policy, cfg, out, ckpts, chosen, log=log)
-    if resume:
-        runner.resume()
-    runner.learn(cfg.iterations)
-    env.close()
-    return runner
+    return env, policy, ckpts, chosen
