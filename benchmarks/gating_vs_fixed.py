@@ -97,7 +97,9 @@ def main() -> None:
         f"falls ratio {g['falls_per_1000_steps'] / max(u['falls_per_1000_steps'], 1e-9):.2f}"
     )
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"run": str(args.run), "steps": args.steps, "num_envs": args.num_envs, **res}, indent=2))
+    args.out.write_text(
+        json.dumps({"run": str(args.run), "steps": args.steps, "num_envs": args.num_envs, **res}, indent=2)
+    )
 
 
 if __name__ == "__main__":
