@@ -37,6 +37,7 @@ def learning_curve(run: Path, out: Path) -> dict:
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.4))
     ax[0].plot(it, cols["mean_reward"], label="reward / step (w^g + task ID)")
     ax[0].plot(it, cols["mean_task_reward"], label="task-ID term / step")
+    ax[0].plot(it, cols["mean_reward"] - cols["mean_task_reward"], label="w^g env terms / step", alpha=0.7)
     ax[0].legend(fontsize=8)
     ax[1].plot(it, cols["mean_episode_length"])
     ax[1].set_title("mean episode length [steps]")
@@ -53,7 +54,9 @@ def learning_curve(run: Path, out: Path) -> dict:
     return {"iterations": int(it[-1]), "reward_first": float(np.nanmean(cols["mean_reward"][:k])),
             "reward_last": float(np.nanmean(cols["mean_reward"][-k:])),
             "task_first": float(np.nanmean(cols["mean_task_reward"][:k])),
-            "task_last": float(np.nanmean(cols["mean_task_reward"][-k:]))}
+            "task_last": float(np.nanmean(cols["mean_task_reward"][-k:])),
+            "episode_length_first": float(np.nanmean(cols["mean_episode_length"][:k])),
+            "episode_length_last": float(np.nanmean(cols["mean_episode_length"][-k:]))}
 
 
 def main() -> None:
