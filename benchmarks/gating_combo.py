@@ -34,12 +34,21 @@ def learning_curve(run: Path, out: Path) -> dict:
     it = np.array([float(r["iteration"]) for r in rows])
     cols = {k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows])
             for k in ("mean_reward", "mean_task_reward", "mean_episode_length", "weight_change")}
+    def smooth(y, k=max(1, len(rows) // 30)):  # centred moving average; raw values drawn faintly
+        if k <= 1:
+            return y
+        ok = np.isfinite(y).astype(float)
+        return np.convolve(np.nan_to_num(y), np.ones(k), "same") / np.maximum(np.convolve(ok, np.ones(k), "same"), 1)
+
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.4))
-    ax[0].plot(it, cols["mean_reward"], label="reward / step (w^g + task ID)")
-    ax[0].plot(it, cols["mean_task_reward"], label="task-ID term / step")
-    ax[0].plot(it, cols["mean_reward"] - cols["mean_task_reward"], label="w^g env terms / step", alpha=0.7)
+    series = {"reward / step (w^g + task ID)": cols["mean_reward"], "task-ID term / step": cols["mean_task_reward"],
+              "w^g env terms / step": cols["mean_reward"] - cols["mean_task_reward"]}
+    for (label, y), color in zip(series.items(), ("C0", "C1", "C2"), strict=True):
+        ax[0].plot(it, y, color=color, alpha=0.25, lw=0.8)
+        ax[0].plot(it, smooth(y), color=color, label=label)
     ax[0].legend(fontsize=8)
-    ax[1].plot(it, cols["mean_episode_length"])
+    ax[1].plot(it, cols["mean_episode_length"], color="C0", alpha=0.25, lw=0.8)
+    ax[1].plot(it, smooth(cols["mean_episode_length"]), color="C0")
     ax[1].set_title("mean episode length [steps]")
     ax[2].plot(it, cols["weight_change"])
     ax[2].set_title("mean ||w_t - w_{t-1}||^2")
