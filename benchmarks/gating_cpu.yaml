@@ -1,9 +1,11 @@
-# GatingConfig for the CPU evidence run (benchmarks/gating_combo.py, docs/gating_*.png).
+# GatingConfig for the CPU evidence run (benchmarks/gating_combo.py, benchmarks/gating_vs_fixed.py, docs/gating_*).
 # Paper w^g weights except torque_diff: at the paper's -0.5 on ||tau_t - tau_{t-1}||^2 [N^2 m^2] the
 # term alone measured -8.6 per control step on the rpg_fight experts, 200x all tracking terms together
 # (+0.04), so PPO sees nothing else; -5e-4 brings it to the tracking terms' scale.
-num_envs: 32
-save_interval: 10
+# 128 worlds: 3072 samples per PPO iteration (32 worlds gave 768, too few to see the task-ID signal
+# through the variance that falls add to the returns).
+num_envs: 128
+save_interval: 25
 critic_hidden_dims: [256, 128, 64]
 reward_weights:
   torque_diff: -5.0e-4
