@@ -85,6 +85,29 @@ def test_gating_trains_only_the_gate_and_resumes(expert_run, tmp_path):
         train_gating(expert_run, out, _cfg(), log=False)
     again = train_gating(expert_run, out, _cfg(iterations=1), resume=True, log=False)
     assert again.iteration == 3 and len((out / "metrics.csv").read_text().splitlines()) == 4
+    # the committable policy.pt: the same gate and experts, without the training state
+    slim = torch.load(out / "gating" / "policy.pt", weights_only=False)
+    assert "training_state" not in slim and slim["iteration"] == 3
+    policy3, _ = load_gated_bundle(out / "gating" / "policy.pt")
+    torch.testing.assert_close(policy3(obs)[0], load_gated_bundle(out / "gating" / "latest.pt")[0](obs)[0])
+    stored = yaml.safe_load((out / "config.yaml").read_text())
+    assert stored["experts"] == str(expert_run) and stored["motions"] == str(expert_run / "motions.yaml")
+
+
+def test_gating_over_a_committed_expert_run(expert_run, tmp_path):
+    """A fresh clone has only each expert's slim policy.pt (latest.pt is git-ignored): gating still works."""
+    import shutil
+
+    from rpgkit.train.checkpoint import write_policy_file
+
+    slim_run = tmp_path / "experts"
+    shutil.copytree(expert_run, slim_run)
+    for s in ("punch", "slow_punch"):
+        ck = torch.load(slim_run / "experts" / s / "latest.pt", weights_only=False)
+        write_policy_file(ck, slim_run / "experts" / s / "policy.pt")
+        (slim_run / "experts" / s / "latest.pt").unlink()
+    runner = train_gating(slim_run, tmp_path / "g", _cfg(iterations=1), log=False)
+    assert runner.policy.skills == ("punch", "slow_punch")
 
 
 def test_gating_config_and_errors(expert_run, tmp_path):

@@ -20,25 +20,25 @@ def export_run(
     gated export takes ``[S_t (715), c_t (N)]`` and returns ``actions`` (23) and ``gate_weights`` (2N).
     """
     from rpgkit.robot import load_robot
-    from rpgkit.train.checkpoint import ExpertPolicy, load_expert_checkpoint
+    from rpgkit.train.checkpoint import ExpertPolicy, folder_checkpoint, load_expert_checkpoint
     from rpgkit.train.gating import BUNDLE_KIND, load_gated_bundle
     from rpgkit.train.gating_policy import exportable
 
     run_dir = Path(run_dir)
     if skill is not None:
         root = run_dir / "experts"
-        names = sorted(p.name for p in root.iterdir() if (p / "latest.pt").is_file()) if root.is_dir() else []
+        names = sorted(p.name for p in root.iterdir() if folder_checkpoint(p)) if root.is_dir() else []
         if skill not in names:
             raise UnknownNameError(f"expert (in {root})", skill, names)
-        ck = load_expert_checkpoint(root / skill / "latest.pt")
+        ck = load_expert_checkpoint(root / skill)
         policy, d, kind, skills = ExpertPolicy(ck), ck, "expert", (skill,)
         layout = [tuple(x) for x in ck["obs_layout"]["policy"]]
     else:
         f = run_dir
         if run_dir.is_dir():
-            f = run_dir / "gating" / "latest.pt"
-            if not f.is_file():
-                raise RpgkitError(f"{run_dir}: no gating/latest.pt; for an expert run pass --skill NAME")
+            f = folder_checkpoint(run_dir / "gating")
+            if f is None:
+                raise RpgkitError(f"{run_dir}: no gating/latest.pt or policy.pt; for an expert run pass --skill NAME")
         head = torch.load(f, map_location="cpu", weights_only=False)
         if not (isinstance(head, dict) and head.get("kind") == BUNDLE_KIND):
             raise RpgkitError(f"{f}: not a gated bundle; for an expert checkpoint export its run with --skill")

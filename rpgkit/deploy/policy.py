@@ -224,7 +224,9 @@ def load_policy(spec: str, robot: Robot | None = None, motions: list | None = No
         return ReferenceHoldPolicy(robot)
     force_asap = spec.startswith("asap:")
     path = Path(spec.removeprefix("asap:"))
-    if path.is_dir() and not force_asap and any((path / p).is_file() for p in ("latest.pt", "gating/latest.pt")):
+    if path.is_dir() and not force_asap and any(
+        (path / p).is_file() for p in ("latest.pt", "policy.pt", "gating/latest.pt", "gating/policy.pt")
+    ):
         return _load_rpgkit_checkpoint(path, motions)
     if not path.is_file():
         raise RpgkitError(

@@ -51,7 +51,9 @@ def load_rpgkit_checkpoint(path: str | Path, motions=None):
     except RpgkitError as exc:
         if "reference motion" not in str(exc) or not motions:
             raise
-    f = path / "latest.pt" if path.is_dir() else path
+    from rpgkit.train.checkpoint import folder_checkpoint
+
+    f = (folder_checkpoint(path) or path / "latest.pt") if path.is_dir() else path
     skill = str(load_expert_checkpoint(f)["skill"])
     chosen = _relabel(motions, skill) if len(motions) == 1 else _pick_motions(motions, (skill,), str(path))
     return load_tracking_policy(f, motions=chosen)

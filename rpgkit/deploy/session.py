@@ -23,13 +23,15 @@ def load_skill_library(spec: str | os.PathLike, motions: str | os.PathLike | Non
     path = Path(spec)
     if path.suffix in (".yaml", ".yml") and path.is_file():
         return SkillLibrary.from_manifest(path)
-    if path.is_dir() and (path / "experts").is_dir() and not (path / "gating" / "latest.pt").is_file():
-        experts = sorted(p for p in (path / "experts").iterdir() if (p / "latest.pt").is_file())
+    from rpgkit.train.checkpoint import folder_checkpoint
+
+    if path.is_dir() and (path / "experts").is_dir() and folder_checkpoint(path / "gating") is None:
+        experts = sorted(p for p in (path / "experts").iterdir() if folder_checkpoint(p) is not None)
         if not experts:
-            raise RpgkitError(f"{path}/experts: no <skill>/latest.pt checkpoints")
+            raise RpgkitError(f"{path}/experts: no <skill>/latest.pt or policy.pt checkpoints")
         entries = []
         for d in experts:
-            tp = load_tracking_policy(d / "latest.pt", motions=motions)
+            tp = load_tracking_policy(folder_checkpoint(d), motions=motions)
             m = tp.lib.motions[tp.motion_of_skill[0]]
             entries.append(SkillEntry(tp.skills[0], tp, 0, ReferenceClip(m, name=tp.skills[0])))
         return SkillLibrary(tuple(entries))

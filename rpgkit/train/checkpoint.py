@@ -144,10 +144,18 @@ def write_policy_file(ckpt: dict, path: str | os.PathLike) -> Path:
     return path
 
 
+def folder_checkpoint(folder: str | os.PathLike) -> Path | None:
+    """The checkpoint a run folder offers: ``latest.pt`` (full, local) else ``policy.pt`` (slim, committed)."""
+    for name in ("latest.pt", "policy.pt"):
+        if (Path(folder) / name).is_file():
+            return Path(folder) / name
+    return None
+
+
 def load_expert_checkpoint(path: str | os.PathLike) -> dict:
     path = Path(path)
     if path.is_dir():
-        path = path / "latest.pt" if (path / "latest.pt").is_file() else path / "policy.pt"
+        path = folder_checkpoint(path) or path / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"expert checkpoint {path} not found")
     ckpt = torch.load(path, map_location="cpu", weights_only=False)

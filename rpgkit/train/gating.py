@@ -260,7 +260,9 @@ def save_gated_bundle(
 def read_bundle(path: str | os.PathLike) -> dict:
     path = Path(path)
     if path.is_dir():
-        path = path / "gating" / "latest.pt" if (path / "gating").is_dir() else path / "latest.pt"
+        from rpgkit.train.checkpoint import folder_checkpoint
+
+        path = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "gating" / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"gated policy bundle {path} not found")
     d = torch.load(path, map_location="cpu", weights_only=False)

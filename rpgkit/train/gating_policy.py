@@ -200,9 +200,14 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
     path = Path(path)
     f = path
     if path.is_dir():
-        f = path / "gating" / "latest.pt" if (path / "gating" / "latest.pt").is_file() else path / "latest.pt"
+        from rpgkit.train.checkpoint import folder_checkpoint
+
+        f = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "latest.pt"
     if not f.is_file():
-        raise RpgkitError(f"{path}: no policy checkpoint (expected a .pt file, gating/latest.pt or latest.pt)")
+        raise RpgkitError(
+            f"{path}: no policy checkpoint (expected a .pt file, gating/latest.pt, gating/policy.pt, latest.pt "
+            "or policy.pt)"
+        )
     head = torch.load(f, map_location="cpu", weights_only=False)
     if isinstance(head, dict) and head.get("kind") == BUNDLE_KIND:
         policy, d = load_gated_bundle(f)

@@ -482,6 +482,9 @@ class GatingRunner:
         d = self.run_dir / "gating"
         extra = {"training_state": self.training_state(), "iteration": self.iteration}
         save_gated_bundle(d / f"model_{self.iteration}.pt", self.policy, self.expert_checkpoints, self.motions, extra)
+        # policy.pt: the same bundle without the training state (critic, optimizer), small enough to commit
+        slim = {"iteration": self.iteration}
+        save_gated_bundle(d / "policy.pt", self.policy, self.expert_checkpoints, self.motions, slim)
         return save_gated_bundle(d / "latest.pt", self.policy, self.expert_checkpoints, self.motions, extra)
 
     def resume(self) -> None:
@@ -534,6 +537,9 @@ def train_gating(
     elif (out / "gating" / "latest.pt").is_file():
         raise RpgkitError(f"{out} already holds a gating run; pass --resume to continue it or choose another --out")
     torch.set_num_threads(cfg.torch_threads)
+    stored = Path(experts_dir) / "config.yaml"
+    if motions is None and stored.is_file():
+        motions = (yaml.safe_load(stored.read_text()) or {}).get("motions")
     env, policy, ckpts, chosen = build_gating_env(experts_dir, cfg, motions, skills)
     runner = GatingRunner(env, policy, cfg, out, ckpts, chosen, log=log)
     runner.sources = {"experts": str(experts_dir), **({"motions": str(motions)} if motions else {})}
@@ -550,7 +556,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     the clips of ``skills`` (default: every skill with both an expert and a motion, in the motions' order),
     and a fresh :class:`GatedPolicy` (uniform gate)."""
     from rpgkit.motionlib import MotionLib
-    from rpgkit.train.checkpoint import ExpertPolicy, load_expert_checkpoint
+    from rpgkit.train.checkpoint import ExpertPolicy, folder_checkpoint, load_expert_checkpoint
     from rpgkit.train.config import TrainConfig
     from rpgkit.train.env import TrackingEnv
 
@@ -560,9 +566,9 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
         raise RpgkitError(f"--experts {experts_dir}: no config.yaml (is this an `rpgkit train experts` run folder?)")
     run = yaml.safe_load(stored.read_text()) or {}
     root = experts_dir / "experts"
-    available = sorted(p.name for p in root.iterdir() if (p / "latest.pt").is_file()) if root.is_dir() else []
+    available = sorted(p.name for p in root.iterdir() if folder_checkpoint(p)) if root.is_dir() else []
     if not available:
-        raise RpgkitError(f"--experts {experts_dir}: no experts/<skill>/latest.pt checkpoints")
+        raise RpgkitError(f"--experts {experts_dir}: no experts/<skill>/latest.pt or policy.pt checkpoints")
     motions = motions or run.get("motions")
     if motions is None:
         raise RpgkitError(f"{stored} does not say which motions the experts tracked; pass --motions FILE")
@@ -582,7 +588,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     ckpts = [
         {
             k: v
-            for k, v in load_expert_checkpoint(root / s / "latest.pt").items()
+            for k, v in load_expert_checkpoint(root / s).items()
             if k not in ("critic_state_dict", "optimizer_state_dict")
         }
         for s in order
