@@ -47,9 +47,11 @@ def learning_curve(run: Path, out: Path) -> dict:
         ax[0].plot(it, y, color=color, alpha=0.25, lw=0.8)
         ax[0].plot(it, smooth(y), color=color, label=label)
     ax[0].legend(fontsize=8)
-    ax[1].plot(it, cols["mean_episode_length"], color="C0", alpha=0.25, lw=0.8)
-    ax[1].plot(it, smooth(cols["mean_episode_length"]), color="C0")
-    ax[1].set_title("mean episode length [steps]")
+    steps = np.diff(np.concatenate([[0.0], [float(r["env_steps"]) for r in rows]]))
+    ends = 1000.0 * np.array([float(r["dones"]) for r in rows]) / steps  # falls and time-outs
+    ax[1].plot(it, ends, color="C3", alpha=0.25, lw=0.8)
+    ax[1].plot(it, smooth(ends), color="C3")
+    ax[1].set_title("episodes ended per 1000 env steps (falls + time-outs)")
     ax[2].plot(it, cols["weight_change"])
     ax[2].set_title("mean ||w_t - w_{t-1}||^2")
     for a in ax:
@@ -64,8 +66,8 @@ def learning_curve(run: Path, out: Path) -> dict:
             "reward_last": float(np.nanmean(cols["mean_reward"][-k:])),
             "task_first": float(np.nanmean(cols["mean_task_reward"][:k])),
             "task_last": float(np.nanmean(cols["mean_task_reward"][-k:])),
-            "episode_length_first": float(np.nanmean(cols["mean_episode_length"][:k])),
-            "episode_length_last": float(np.nanmean(cols["mean_episode_length"][-k:]))}
+            "episodes_ended_per_1000_steps_first": float(np.mean(ends[:k])),
+            "episodes_ended_per_1000_steps_last": float(np.mean(ends[-k:]))}
 
 
 def main() -> None:
