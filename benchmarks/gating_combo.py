@@ -53,7 +53,7 @@ def learning_curve(run: Path, out: Path) -> dict:
     ax[1].plot(it, smooth(ends), color="C3")
     ax[1].set_title("episodes ended per 1000 env steps (falls + time-outs)")
     ax[2].plot(it, cols["weight_change"])
-    ax[2].set_title("mean ||w_t - w_{t-1}||^2")
+    ax[2].set_title("mean ||w_t - w_{t-1}||^2 (executed, incl. logit noise)", fontsize=10)
     for a in ax:
         a.set_xlabel("PPO iteration")
     ax[0].set_title(f"gating training ({run.name}, CPU)")
