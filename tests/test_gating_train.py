@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from dataclasses import replace
 from pathlib import Path
 
@@ -83,7 +84,14 @@ def test_gating_trains_only_the_gate_and_resumes(expert_run, tmp_path):
     assert torch.isfinite(a).all() and torch.allclose(w[:, :2].sum(-1), torch.ones(1))
     with pytest.raises(RpgkitError, match="--resume"):
         train_gating(expert_run, out, _cfg(), log=False)
+    runner.env.penalty_scale, runner.env.body_dist_limit = 0.37, 0.91  # a curriculum state to continue from
+    runner.save()
     again = train_gating(expert_run, out, _cfg(iterations=1), resume=True, log=False)
+    # the env's curricula continue from the saved state (8 more steps move them by < 0.1 %), not from the start
+    assert again.env.penalty_scale == pytest.approx(0.37, rel=1e-3)
+    assert again.env.body_dist_limit == pytest.approx(0.91, rel=1e-3)
+    rows3 = list(csv.DictReader((out / "metrics.csv").open()))
+    assert float(rows3[-1]["penalty_scale"]) == pytest.approx(0.37, rel=1e-3)
     assert again.iteration == 3 and len((out / "metrics.csv").read_text().splitlines()) == 4
     # the committable policy.pt: the same gate and experts, without the training state
     slim = torch.load(out / "gating" / "policy.pt", weights_only=False)

@@ -324,6 +324,8 @@ class GatingRunner:
                     "dones": float(buf["dones"].sum()),
                     "weight_change": float((w[1:] - w[:-1]).square().sum((-1, -2)).mean()),
                     "logit_std": float(self.log_std.detach().exp().mean()),
+                    "penalty_scale": float(self.env.penalty_scale),
+                    "body_dist_limit": float(self.env.body_dist_limit),
                     **{f"r/{k}": v for k, v in term_sums.items()},
                     "learning_rate": self.lr,
                     **losses,
@@ -472,6 +474,12 @@ class GatingRunner:
             "learning_rate": self.lr,
             "gate_norm": (self.gate_norm.mean, self.gate_norm.var, self.gate_norm.count),
             "critic_norm": (self.critic_norm.mean, self.critic_norm.var, self.critic_norm.count),
+            # the env's curricula (termination distance, penalty scale) continue where they were
+            "env_curriculum": {
+                "body_dist_limit": self.env.body_dist_limit,
+                "penalty_scale": self.env.penalty_scale,
+                "mean_episode_length": self.env.mean_episode_length,
+            },
             "torch_rng": torch.get_rng_state(),
             "env_rng": self.env.gen.get_state(),
             "sim_rng": self.env.sim.rng.bit_generator.state,
@@ -499,6 +507,10 @@ class GatingRunner:
         self.gate_norm.mean, self.gate_norm.var, self.gate_norm.count = st["gate_norm"]
         self.critic_norm.mean, self.critic_norm.var, self.critic_norm.count = st["critic_norm"]
         self.iteration, self.env_steps, self.wall_s = st["iteration"], st["env_steps"], st["wall_s"]
+        cur = st.get("env_curriculum")  # absent in bundles written before it was saved
+        if cur is not None:
+            self.env.body_dist_limit, self.env.penalty_scale = cur["body_dist_limit"], cur["penalty_scale"]
+            self.env.mean_episode_length = cur["mean_episode_length"]
         torch.set_rng_state(st["torch_rng"])
         self.env.gen.set_state(st["env_rng"])
         self.env.sim.rng.bit_generator.state = st["sim_rng"]
