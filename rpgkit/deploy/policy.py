@@ -224,10 +224,11 @@ def load_policy(spec: str, robot: Robot | None = None, motions: list | None = No
         return ReferenceHoldPolicy(robot)
     force_asap = spec.startswith("asap:")
     path = Path(spec.removeprefix("asap:"))
-    if path.is_dir() and not force_asap and any(
-        (path / p).is_file() for p in ("latest.pt", "policy.pt", "gating/latest.pt", "gating/policy.pt")
-    ):
-        return _load_rpgkit_checkpoint(path, motions)
+    if path.is_dir() and not force_asap:
+        from rpgkit.train.checkpoint import folder_checkpoint
+
+        if folder_checkpoint(path) or folder_checkpoint(path / "gating"):
+            return _load_rpgkit_checkpoint(path, motions)
     if not path.is_file():
         raise RpgkitError(
             f"policy {spec!r}: file {path} not found; expected asap:PATH, PATH.onnx, PATH.pt or one of "

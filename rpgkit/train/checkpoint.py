@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import os
 import subprocess
-import tempfile
 from pathlib import Path
 
 import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
+from rpgkit.atomic import atomic_path
 from rpgkit.errors import RpgkitError
 
 CHECKPOINT_VERSION = 1
@@ -44,16 +44,8 @@ def git_revision(repo: Path | None = None) -> str:
 
 
 def atomic_torch_save(obj: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".tmp") as tmp:
         torch.save(obj, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def build_actor(
@@ -177,11 +169,9 @@ def load_experts(run_dir: str | os.PathLike) -> dict[str, ExpertPolicy]:
         raise RpgkitError(f"{run_dir}: no experts/ folder (is this an rpgkit train run?)")
     out = {}
     for d in sorted(p for p in root.iterdir() if p.is_dir()):
-        for name in ("latest.pt", "policy.pt"):
-            if (d / name).is_file():
-                e = load_expert(d / name)
-                out[e.skill] = e
-                break
+        if (f := folder_checkpoint(d)) is not None:
+            e = load_expert(f)
+            out[e.skill] = e
     if not out:
         raise RpgkitError(f"{root}: no expert checkpoints (latest.pt or policy.pt) found")
     return out

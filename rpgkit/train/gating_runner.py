@@ -568,7 +568,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     the clips of ``skills`` (default: every skill with both an expert and a motion, in the motions' order),
     and a fresh :class:`GatedPolicy` (uniform gate)."""
     from rpgkit.motionlib import MotionLib
-    from rpgkit.train.checkpoint import ExpertPolicy, folder_checkpoint, load_expert_checkpoint
+    from rpgkit.train.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
     from rpgkit.train.config import TrainConfig
     from rpgkit.train.env import TrackingEnv
 
@@ -598,12 +598,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     lib = MotionLib(chosen, robot=tcfg.robot, device=cfg.device)
     # Keep what ExpertPolicy needs; the experts' critics and optimizer states stay in their run.
     ckpts = [
-        {
-            k: v
-            for k, v in load_expert_checkpoint(root / s).items()
-            if k not in ("critic_state_dict", "optimizer_state_dict")
-        }
-        for s in order
+        {k: v for k, v in load_expert_checkpoint(root / s).items() if k not in TRAINING_ONLY_FIELDS} for s in order
     ]
     policy = GatedPolicy(
         [ExpertPolicy(c) for c in ckpts],
