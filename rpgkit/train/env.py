@@ -322,6 +322,19 @@ class TrackingEnv(VecEnv):
         bad = ~torch.isfinite(s.root_pos).all(-1)
         return tilt | height | far | bad
 
+    def curriculum_state(self) -> dict[str, float]:
+        """The curricula's state (termination distance, penalty scale, their episode-length EMA) to save."""
+        return {
+            "body_dist_limit": self.body_dist_limit,
+            "penalty_scale": self.penalty_scale,
+            "mean_episode_length": self.mean_episode_length,
+        }
+
+    def load_curriculum_state(self, state: dict) -> None:
+        """Continue the curricula from :meth:`curriculum_state` (``penalty_scale`` may be absent in old runs)."""
+        self.body_dist_limit, self.mean_episode_length = state["body_dist_limit"], state["mean_episode_length"]
+        self.penalty_scale = state.get("penalty_scale", self.penalty_scale)
+
     def _update_curriculum(self, dones: torch.Tensor) -> None:
         ec = self.cfg.env
         if dones.any():

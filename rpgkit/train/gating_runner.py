@@ -475,11 +475,7 @@ class GatingRunner:
             "gate_norm": (self.gate_norm.mean, self.gate_norm.var, self.gate_norm.count),
             "critic_norm": (self.critic_norm.mean, self.critic_norm.var, self.critic_norm.count),
             # the env's curricula (termination distance, penalty scale) continue where they were
-            "env_curriculum": {
-                "body_dist_limit": self.env.body_dist_limit,
-                "penalty_scale": self.env.penalty_scale,
-                "mean_episode_length": self.env.mean_episode_length,
-            },
+            "env_curriculum": self.env.curriculum_state(),
             "torch_rng": torch.get_rng_state(),
             "env_rng": self.env.gen.get_state(),
             "sim_rng": self.env.sim.rng.bit_generator.state,
@@ -509,8 +505,7 @@ class GatingRunner:
         self.iteration, self.env_steps, self.wall_s = st["iteration"], st["env_steps"], st["wall_s"]
         cur = st.get("env_curriculum")  # absent in bundles written before it was saved
         if cur is not None:
-            self.env.body_dist_limit, self.env.penalty_scale = cur["body_dist_limit"], cur["penalty_scale"]
-            self.env.mean_episode_length = cur["mean_episode_length"]
+            self.env.load_curriculum_state(cur)
         torch.set_rng_state(st["torch_rng"])
         self.env.gen.set_state(st["env_rng"])
         self.env.sim.rng.bit_generator.state = st["sim_rng"]

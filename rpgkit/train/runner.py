@@ -393,9 +393,7 @@ class MultiExpertRunner:
                 "iteration": self.iteration,
                 "env_steps": self.env_steps,
                 "wall_s": self.wall_s,
-                "body_dist_limit": env.body_dist_limit,
-                "penalty_scale": env.penalty_scale,
-                "mean_episode_length": env.mean_episode_length,
+                **env.curriculum_state(),
                 "sigma": env.sigma.state_dict(),
                 "episode_stats": self._episode_stats,
                 "torch_rng": torch.get_rng_state(),
@@ -452,8 +450,7 @@ class MultiExpertRunner:
             self.algs[m].learning_rate = ck.get("learning_rate", self.algs[m].learning_rate)
         env = self.env
         self.iteration, self.env_steps, self.wall_s = st["iteration"], st["env_steps"], st["wall_s"]
-        env.body_dist_limit, env.mean_episode_length = st["body_dist_limit"], st["mean_episode_length"]
-        env.penalty_scale = st.get("penalty_scale", env.penalty_scale)
+        env.load_curriculum_state(st)
         env.sigma.load_state_dict(st["sigma"])
         self._episode_stats = dict(st.get("episode_stats", {}))
         torch.set_rng_state(st["torch_rng"])
