@@ -37,7 +37,7 @@ def evaluate(run: Path, strategy: str, steps: int, num_envs: int, seed: int) -> 
 
     saved = yaml.safe_load((run / "config.yaml").read_text())
     cfg = dataclasses.replace(GatingConfig.from_dict(saved["gating"]), num_envs=num_envs, seed=seed)
-    env, pol, ckpts, motions = build_gating_env(saved["experts"], cfg, saved.get("motions"), saved["skills"])
+    env, pol, ckpts, motions, _ = build_gating_env(saved["experts"], cfg, saved.get("motions"), saved["skills"])
     if strategy == "gate":
         pol.gate.load_state_dict(read_bundle(run / "gating" / "latest.pt")["gate_state_dict"])
     pol.eval()

@@ -405,7 +405,7 @@ class GatingRunner:
                 nn.utils.clip_grad_norm_(list(self.critic.parameters()), cfg.max_grad_norm)
                 self.opt.step()
                 with torch.no_grad():  # analytic KL(old || new) of the diagonal Gaussians, as rsl-rl
-                    mu_old, s_old = flat["mu"][idx], self.log_std.new_tensor(0.0) + buf_std_old
+                    mu_old, s_old = flat["mu"][idx], buf_std_old
                     kl = torch.log(std / s_old) + (s_old**2 + (mu_old - mu) ** 2) / (2 * std**2) - 0.5
                     kl = kl.sum(-1).mean().item()
                 if kl > 2.0 * cfg.desired_kl:
@@ -544,12 +544,9 @@ def train_gating(
     elif (out / "gating" / "latest.pt").is_file():
         raise RpgkitError(f"{out} already holds a gating run; pass --resume to continue it or choose another --out")
     torch.set_num_threads(cfg.torch_threads)
-    stored = Path(experts_dir) / "config.yaml"
-    if motions is None and stored.is_file():
-        motions = (yaml.safe_load(stored.read_text()) or {}).get("motions")
-    env, policy, ckpts, chosen = build_gating_env(experts_dir, cfg, motions, skills)
+    env, policy, ckpts, chosen, motions = build_gating_env(experts_dir, cfg, motions, skills)
     runner = GatingRunner(env, policy, cfg, out, ckpts, chosen, log=log)
-    runner.sources = {"experts": str(experts_dir), **({"motions": str(motions)} if motions else {})}
+    runner.sources = {"experts": str(experts_dir), "motions": str(motions)}
     if resume:
         runner.resume()
     runner.learn(cfg.iterations)
@@ -558,10 +555,11 @@ def train_gating(
 
 
 def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=None, skills: list[str] | None = None):
-    """``(env, policy, expert_checkpoints, motions)`` for gating over the experts of ``experts_dir``:
-    the experts' tracking env (their TrainConfig with ``cfg``'s worlds, seed and w^g reward weights) over
-    the clips of ``skills`` (default: every skill with both an expert and a motion, in the motions' order),
-    and a fresh :class:`GatedPolicy` (uniform gate)."""
+    """``(env, policy, expert_checkpoints, motions, motions_source)`` for gating over the experts of
+    ``experts_dir``: the experts' tracking env (their TrainConfig with ``cfg``'s worlds, seed and w^g reward
+    weights) over the clips of ``skills`` (default: every skill with both an expert and a motion, in the
+    motions' order), a fresh :class:`GatedPolicy` (uniform gate), and where the clips came from
+    (``motions``, else the expert run's stored ``motions``)."""
     from rpgkit.motionlib import MotionLib
     from rpgkit.train.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
     from rpgkit.train.config import TrainConfig
@@ -611,4 +609,4 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
             "the tracking env's actor observation layout differs from the experts'; "
             "retrain the experts with this rpgkit version"
         )
-    return env, policy, ckpts, chosen
+    return env, policy, ckpts, chosen, motions

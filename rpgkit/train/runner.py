@@ -104,6 +104,7 @@ class MultiExpertRunner:
         # Where the reference motions came from (a manifest/folder/file path), stored in config.yaml so
         # that `train gating` and `deploy` find them without --motions.
         self.motions_source: str | None = None
+        self._switches = 0  # RPG skill switches in the current iteration (logged)
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
@@ -276,7 +277,7 @@ class MultiExpertRunner:
                 if k != "_n":
                     self._episode_stats[k] = sum(e[k] * e["_n"] for e in ep_logs) / n_ep
         row["episodes_done"] = n_ep
-        row["skill_switches"] = getattr(self, "_switches", 0)
+        row["skill_switches"] = self._switches
         row["mean_episode_length"] = self._episode_stats.get("length", float("nan"))
         for k, v in self._episode_stats.items():
             if k != "length":
