@@ -24,7 +24,6 @@ bundle: gate + experts + reference motions + training state for ``--resume``), `
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import os
 import time
@@ -39,6 +38,7 @@ from torch import nn
 
 from rpgkit.errors import RpgkitError
 from rpgkit.train.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
+from rpgkit.train.run_log import RunLog
 
 # The paper's reward table, column w^g, in the env's term names. feet_air_time keeps the env's
 # sign convention (a reward for long aerial phases, see rpgkit.train.rewards).
@@ -204,7 +204,7 @@ class GatingRunner:
         self.lr = cfg.learning_rate
         self.iteration, self.env_steps, self.wall_s = 0, 0, 0.0
         self._prev_gate_obs: torch.Tensor | None = None
-        self._writer = None
+        self._log = RunLog(self.run_dir, tb_prefix="gating/")
         self._ep_len = float("nan")
         # Where the experts and motions came from (stored in config.yaml for evaluation scripts).
         self.sources: dict[str, str] = {}
@@ -348,8 +348,7 @@ class GatingRunner:
                 if self.iteration % cfg.save_interval == 0:
                     self.save()
         self.save()
-        if self._writer is not None:
-            self._writer.flush()
+        self._log.flush()
 
     def _gae(self, rewards, values, dones, last_values):
         cfg = self.cfg
@@ -423,45 +422,19 @@ class GatingRunner:
 
     # ------------------------------------------------------------------ logs and checkpoints
     def _open_logs(self) -> None:
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         from rpgkit.train.checkpoint import git_revision
 
-        text = yaml.safe_dump(
+        self._log.write_config(
             {
                 "gating": self.cfg.to_dict(),
                 "skills": list(self.policy.skills),
                 **self.sources,
                 "git_revision": git_revision(),
-            },
-            sort_keys=False,
+            }
         )
-        p = self.run_dir / "config.yaml"
-        tmp = p.with_suffix(".yaml.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, p)
-        if self._writer is None:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-
-                self._writer = SummaryWriter(str(self.run_dir / "tb"))
-            except ImportError:  # pragma: no cover
-                self._writer = None
 
     def _write_row(self, row: dict) -> None:
-        path = self.run_dir / "metrics.csv"
-        rows = list(csv.DictReader(path.open())) if path.is_file() and path.stat().st_size else []
-        fields = list(dict.fromkeys([*(rows[0].keys() if rows else []), *row.keys()]))
-        rows.append({k: row.get(k, "") for k in fields})
-        tmp = path.with_suffix(".csv.tmp")
-        with tmp.open("w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
-            wr.writeheader()
-            wr.writerows(rows)
-        os.replace(tmp, path)
-        if self._writer is not None:
-            for k, v in row.items():
-                if isinstance(v, (int, float)) and np.isfinite(v) and k != "iteration":
-                    self._writer.add_scalar(f"gating/{k}", v, self.iteration)
+        self._log.append(row, self.iteration)
 
     def training_state(self) -> dict:
         return {

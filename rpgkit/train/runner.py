@@ -15,12 +15,10 @@ Run folder: ``config.yaml``, ``experts/<skill>/model_<iter>.pt`` + ``latest.pt``
 
 from __future__ import annotations
 
-import csv
 import os
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 import yaml
 from rsl_rl.algorithms import PPO
@@ -31,6 +29,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.train.checkpoint import atomic_torch_save, build_actor, git_revision, write_policy_file
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rewards import TRACKING_TERMS
+from rpgkit.train.run_log import RunLog
 
 
 class MultiExpertRunner:
@@ -99,7 +98,7 @@ class MultiExpertRunner:
         self.iteration = 0
         self.env_steps = 0
         self.wall_s = 0.0
-        self._writer = None
+        self._log = RunLog(self.run_dir)
         self._episode_stats: dict[str, float] = {}
         # Where the reference motions came from (a manifest/folder/file path), stored in config.yaml so
         # that `train gating` and `deploy` find them without --motions.
@@ -212,8 +211,7 @@ class MultiExpertRunner:
                 if max_wall_s is not None and time.perf_counter() - learn_t0 > max_wall_s:
                     break
         self.save()
-        if self._writer is not None:
-            self._writer.flush()
+        self._log.flush()
 
     def _gae(self, rewards, values, cut, last_values):
         pc = self.cfg.ppo
@@ -299,53 +297,17 @@ class MultiExpertRunner:
         return row
 
     def _open_logs(self) -> None:
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        cfg_path = self.run_dir / "config.yaml"
-        text = yaml.safe_dump(
+        self._log.write_config(
             {
                 "config": self.cfg.to_dict(),
                 "skills": self.skills,
                 **({"motions": self.motions_source} if self.motions_source else {}),
                 "git_revision": git_revision(),
-            },
-            sort_keys=False,
+            }
         )
-        tmp = cfg_path.with_suffix(".yaml.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, cfg_path)
-        if self._writer is None:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-
-                self._writer = SummaryWriter(str(self.run_dir / "tb"))
-            except ImportError:  # pragma: no cover - tensorboard is a dependency
-                self._writer = None
 
     def _write_row(self, row: dict) -> None:
-        path = self.run_dir / "metrics.csv"
-        fields = list(row)
-        exists = path.is_file() and path.stat().st_size > 0
-        if exists:
-            with path.open() as f:
-                header = next(csv.reader(f), [])
-            if header != fields:  # a new column appeared (e.g. first losses): rewrite with the union
-                rows = list(csv.DictReader(path.open()))
-                fields = header + [k for k in fields if k not in header]
-                with path.open("w", newline="") as f:
-                    wr = csv.DictWriter(f, fieldnames=fields)
-                    wr.writeheader()
-                    wr.writerows(rows)
-        else:
-            header = fields
-        with path.open("a", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=fields if exists else header, extrasaction="ignore")
-            if not exists:
-                wr.writeheader()
-            wr.writerow(row)
-        if self._writer is not None:
-            for k, v in row.items():
-                if k != "iteration" and isinstance(v, (int, float)) and np.isfinite(v):
-                    self._writer.add_scalar(k, v, self.iteration)
+        self._log.append(row, self.iteration)
 
     # ------------------------------------------------------------------ checkpoints
     def expert_checkpoint(self, m: int) -> dict:
