@@ -125,3 +125,23 @@ def test_render_real_punch_mp4(rpgkit_data, tmp_path):
     assert frames.shape[0] == 30 and frames.shape[1:3] == (120, 160)  # 5.8 s at 5 fps
     # the robot moves: the guard pose at 3 s differs from the start pose
     assert np.abs(frames[15].astype(float) - frames[0].astype(float)).mean() > 1.0
+
+
+def test_motion_cut_keeps_the_time_range(tmp_path):
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "datasets/samples/punch_keyframed.npz"
+    m = load_motion(src)
+    out = tmp_path / "cut.npz"
+    args = ["motion", "cut", str(src), str(out), "--start", "0.5", "--end", "1.5", "--skill", "jab"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    c = load_motion(out)
+    i0 = round(0.5 * m.fps)
+    assert c.num_frames == round(1.0 * m.fps) + 1 and c.skill == "jab"
+    np.testing.assert_array_equal(c.joint_pos, m.joint_pos[i0 : i0 + c.num_frames])
+    np.testing.assert_array_equal(c.root_pos, m.root_pos[i0 : i0 + c.num_frames])
+    r = CliRunner().invoke(app, ["motion", "cut", str(src), str(tmp_path / "x.npz"), "--start", "2", "--end", "99"])
+    assert r.exit_code == 2 and "cut" in r.output and not (tmp_path / "x.npz").exists()
+    r = CliRunner().invoke(app, ["motion", "cut", str(out), str(out), "--start", "0"])
+    assert r.exit_code == 2 and "overwrite the input" in r.output

@@ -2,14 +2,15 @@
 # Paths are relative to this file and point into the team's real-data folder ../shared/data next to
 # the repository (the default of RPGKIT_DATA); with data elsewhere, copy this manifest next to it.
 # Sources and licenses: ../shared/data/README.md (ASAP: MIT; PBHC: CC BY-NC 4.0).
-# sword: the retargeted Bandai "slash" clip does not exist yet; PBHC Horse-stance_punch (two-handed
-# consecutive strikes from a wide stance) stands in until datasets/retargeted/ has it.
+# sword: the main slash (4.0-9.0 s) of the retargeted Bandai slash take (datasets/retargeted/, CC BY-NC 4.0),
+# cut with `rpgkit motion cut datasets/retargeted/bandai_slash.npz datasets/retargeted/bandai_slash_main.npz
+# --start 4 --end 9 --skill sword`. (The runs before 2026-12-16 used PBHC Horse-stance_punch here.)
 motions:
   - file: ../../../shared/data/asap/g1/0-motions_raw_tairantestbed_smpl_video_jump_forward_level1_filter_amass.pkl
     skill: jump
   - file: ../../../shared/data/pbhc/Hooks_punch.pkl
     skill: punch
-  - file: ../../../shared/data/pbhc/Horse-stance_punch.pkl
+  - file: ../retargeted/bandai_slash_main.npz
     skill: sword
   - file: ../../../shared/data/pbhc/Side_kick.pkl
     skill: kick

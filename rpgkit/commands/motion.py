@@ -96,6 +96,35 @@ def register(app: typer.Typer) -> None:
         Console().print(f"wrote {out} ({len(motions)} clip{'s' if len(motions) > 1 else ''}, {m.robot}, "
                         f"{m.num_frames} frames at {m.fps:g} fps)")
 
+    @motion_app.command("cut")
+    def cut(
+        src: Path = typer.Argument(..., help="Input motion (any importer)."),
+        dst: Path = typer.Argument(..., help="Output .npz (rpgkit schema)."),
+        start: float = typer.Option(..., help="First kept time [s]."),
+        end: float = typer.Option(None, help="Last kept time [s] (default: the clip's end)."),
+        skill: str = typer.Option(None, help="Skill label of the output (default: the input's)."),
+        clip: str = typer.Option(None, help="Clip index or key in a multi-clip .pkl."),
+    ) -> None:
+        """Keep the frames between --start and --end (e.g. one slash of a long mocap take)."""
+        from dataclasses import replace
+
+        with user_errors():
+            from rpgkit.errors import RpgkitError
+            from rpgkit.motionlib import export_motion
+
+            if dst.resolve() == src.resolve():
+                raise RpgkitError(f"{dst}: the output would overwrite the input; choose another path")
+            if dst.suffix.lower() != ".npz":
+                raise RpgkitError(f"{dst}: motion cut writes an rpgkit .npz; give the output a .npz name")
+            m = _pick(src, clip)
+            if m.body_pos_w is None:
+                m = m.with_bodies()
+            m = m.cut(start, end)
+            if skill:
+                m = replace(m, skill=skill)
+            out = export_motion(m, dst)
+        Console().print(f"wrote {out} ({m.num_frames} frames, {m.duration:.2f} s at {m.fps:g} fps, skill {m.skill!r})")
+
     @motion_app.command("lib")
     def lib(
         source: list[Path] = typer.Argument(..., help="Motion files, folders or a YAML manifest."),

@@ -54,6 +54,30 @@ class RobotMotion:
         validate_fields(self, path)
         return self
 
+    def cut(self, start: float, end: float | None = None) -> RobotMotion:
+        """The frames from ``start`` to ``end`` seconds (both inclusive, snapped to frames; ``end`` None = last).
+
+        Root and bodies keep their world placement (MotionLib re-anchors at use), contacts are cut alike.
+        """
+        T = self.num_frames
+        i0 = int(round(start * self.fps))
+        i1 = T - 1 if end is None else int(round(end * self.fps))
+        if not (0 <= i0 < i1 <= T - 1):
+            raise MotionFormatError(
+                "<motion>", "cut", f"range {start:g}..{end if end is not None else self.duration:g} s must lie "
+                f"inside 0..{self.duration:.3f} s and span at least two frames"
+            )
+        sl = slice(i0, i1 + 1)
+
+        def part(x):
+            return None if x is None else x[sl].copy()
+
+        return replace(
+            self, joint_pos=part(self.joint_pos), root_pos=part(self.root_pos), root_quat=part(self.root_quat),
+            body_pos_w=part(self.body_pos_w), body_quat_w=part(self.body_quat_w), contact=part(self.contact),
+            source=f"{self.source} [{i0 / self.fps:.3f}..{i1 / self.fps:.3f} s]".strip(),
+        )
+
     def with_bodies(self) -> RobotMotion:
         """A copy with ``body_pos_w``/``body_quat_w`` of the 27 tracked points from our own FK."""
         from rpgkit.robot import load_robot

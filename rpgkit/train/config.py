@@ -22,6 +22,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.sim.randomization import DomainRandConfig
 from rpgkit.train.observations import ObsConfig
 from rpgkit.train.rewards import RewardConfig
+from rpgkit.train.sampling import StartSamplingConfig
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,13 @@ class EnvConfig:
             grows by ``1 + penalty_degree`` per step while the mean episode length is above
             ``curriculum_up_len`` (ASAP/PBHC's reward-penalty curriculum; the paper is silent on it,
             but with full-size penalties a fresh policy earns mostly penalties).
+        termination: ``curriculum`` (tilt, root height and the body-distance curriculum above) or
+            ``relative`` (BeyondMimic-style, against the reference: the anchor body's height error over
+            ``anchor_height_limit`` [m], its gravity-direction error (z of the projected gravity) over
+            ``anchor_ori_limit``, or any end effector's height error over ``end_effector_height_limit`` [m]).
+        anchor_body / end_effectors: tracked-point names those checks use.
+        reset_joint_noise: uniform noise on the joint angles of a reset world [rad] (reset perturbation).
+        reset_root_vel_noise: uniform noise on the root's linear velocity of a reset world [m/s].
         ground_reference: shift each clip vertically so its supporting foot stands on the floor of the
             simulated G1 (``rpgkit.train.motions``; done by ``train_experts``).
     """
@@ -88,6 +96,16 @@ class EnvConfig:
     penalty_scale_start: float = 0.1
     penalty_degree: float = 1e-4
     ground_reference: bool = True
+    termination: str = "curriculum"
+    anchor_body: str = "torso_link"
+    end_effectors: tuple[str, ...] = (
+        "left_ankle_roll_link", "right_ankle_roll_link", "left_hand_link", "right_hand_link"
+    )
+    anchor_height_limit: float = 0.25
+    anchor_ori_limit: float = 0.8
+    end_effector_height_limit: float = 0.25
+    reset_joint_noise: float = 0.0
+    reset_root_vel_noise: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -124,12 +142,14 @@ class TrainConfig:
     device: str = "cpu"
     save_interval: int = 50
     torch_threads: int = 1
-    # Expert checkpoint whose actor (weights + observation normalizer) starts every expert; the action
-    # noise restarts at ppo.init_noise_std and the critics start fresh. A balancing policy (e.g.
-    # datasets/policies/stand.pt) spares a small CPU run the ~1 M steps of learning not to fall.
+    # Expert checkpoint whose actor (weights + observation normalizer) starts every expert, or an expert
+    # run folder whose experts/<skill>/ start the experts of the same skill; the action noise restarts at
+    # ppo.init_noise_std and the critics start fresh. A balancing policy (e.g. datasets/policies/stand.pt)
+    # spares a small CPU run the ~1 M steps of learning not to fall.
     init_from: str | None = None
     env: EnvConfig = field(default_factory=EnvConfig)
     rpg: RPGConfig = field(default_factory=RPGConfig)
+    sampling: StartSamplingConfig = field(default_factory=StartSamplingConfig)
     obs: ObsConfig = field(default_factory=ObsConfig)
     rewards: RewardConfig = field(default_factory=RewardConfig)
     domain_rand: DomainRandConfig = field(default_factory=DomainRandConfig)

@@ -41,6 +41,7 @@ from rpgkit.train.observations import (
 )
 from rpgkit.train.rotations import quat_rotate_inverse
 from rpgkit.train.rpg import anchor_offsets, rpg_episode_steps, skill_durations
+from rpgkit.train.sampling import StartSampler
 
 # Every reward term the env computes (the keys ``RewardConfig.weights`` may use).
 REWARD_TERMS = (
@@ -58,6 +59,9 @@ REWARD_TERMS = (
     "alive",
 )
 
+
+# Termination rules (``EnvConfig.termination``).
+TERMINATIONS = ("curriculum", "relative")
 
 # Terms the penalty curriculum scales (negative weights other than the termination penalty).
 PENALTY_TERMS = (
@@ -122,6 +126,14 @@ class TrackingEnv(VecEnv):
         names = list(r.tracked_point_names)
         self.upper_ids = torch.tensor([names.index(n) for n in R.UPPER_BODY_POINTS], device=dev)
         self.feet_ids = torch.tensor([names.index(n) for n in R.FEET_POINTS], device=dev)
+        if ec.termination not in TERMINATIONS:
+            raise RpgkitError(f"env.termination: unknown rule {ec.termination!r}; valid rules: {list(TERMINATIONS)}")
+        for n in (ec.anchor_body, *ec.end_effectors):
+            if n not in names:
+                raise RpgkitError(f"env: unknown tracked point {n!r}; valid points: {names}")
+        self.anchor_id = names.index(ec.anchor_body)
+        self.ee_ids = torch.tensor([names.index(n) for n in ec.end_effectors], device=dev)
+        self.sampler = StartSampler(motion_lib.lengths, cfg.sampling, truncate=self.dt, device=dev)
 
         # Per-world bookkeeping.
         self.skill = torch.arange(N, device=dev) % M
@@ -178,6 +190,9 @@ class TrackingEnv(VecEnv):
             terms["termination"] = terminated.float()
             self.episode_sums["termination"] += self.dt * self.cfg.rewards.weights["termination"] * terminated.float()
         time_out = self.episode_length_buf >= self.max_episode_length
+        failed = torch.nonzero(terminated).flatten()
+        self.sampler.record_failures(self.motion_id[failed], self.ref_time[failed])
+        self.sampler.update()
 
         # Reference time: +1 step, or +k with probability p_jump.
         if self.rpg.enabled:
@@ -316,24 +331,35 @@ class TrackingEnv(VecEnv):
 
     def _terminations(self, s: RobotState) -> torch.Tensor:
         ec, ref = self.cfg.env, self._ref
+        bad = ~torch.isfinite(s.root_pos).all(-1)
+        if ec.termination == "relative":
+            a = self.anchor_id
+            height = (s.body_pos[:, a, 2] - ref.body_pos[:, a, 2]).abs() > ec.anchor_height_limit
+            g_err = projected_gravity(s.body_quat[:, a])[:, 2] - projected_gravity(ref.body_quat[:, a])[:, 2]
+            ori = g_err.abs() > ec.anchor_ori_limit
+            ee = (s.body_pos[:, self.ee_ids, 2] - ref.body_pos[:, self.ee_ids, 2]).abs().amax(-1)
+            return height | ori | (ee > ec.end_effector_height_limit) | bad
         tilt = torch.linalg.norm(projected_gravity(s.root_quat)[:, :2], dim=-1) > ec.tilt_limit
         height = (s.root_pos[:, 2] - ref.root_pos[:, 2]).abs() > ec.height_limit
         far = torch.linalg.norm(s.body_pos - ref.body_pos, dim=-1).amax(-1) > self.body_dist_limit
-        bad = ~torch.isfinite(s.root_pos).all(-1)
         return tilt | height | far | bad
 
-    def curriculum_state(self) -> dict[str, float]:
-        """The curricula's state (termination distance, penalty scale, their episode-length EMA) to save."""
+    def curriculum_state(self) -> dict:
+        """The curricula's state (termination distance, penalty scale, their episode-length EMA, start-bin
+        failure statistics) to save."""
         return {
             "body_dist_limit": self.body_dist_limit,
             "penalty_scale": self.penalty_scale,
             "mean_episode_length": self.mean_episode_length,
+            "start_sampler": self.sampler.state_dict(),
         }
 
     def load_curriculum_state(self, state: dict) -> None:
         """Continue the curricula from :meth:`curriculum_state` (``penalty_scale`` may be absent in old runs)."""
         self.body_dist_limit, self.mean_episode_length = state["body_dist_limit"], state["mean_episode_length"]
         self.penalty_scale = state.get("penalty_scale", self.penalty_scale)
+        if "start_sampler" in state:
+            self.sampler.load_state_dict(state["start_sampler"])
 
     def _update_curriculum(self, dones: torch.Tensor) -> None:
         ec = self.cfg.env
@@ -372,7 +398,7 @@ class TrackingEnv(VecEnv):
         self.skill[ids] = skills
         self.motion_id[ids] = self._pick_motions(skills)
         if random_time:
-            self.ref_time[ids] = self.lib.sample_times(self.motion_id[ids], generator=self.gen, truncate=self.dt)
+            self.ref_time[ids] = self.sampler.sample(self.motion_id[ids], generator=self.gen)
             self.ref_yaw[ids] = 0.0
             self.ref_shift[ids] = 0.0
         else:
@@ -395,11 +421,19 @@ class TrackingEnv(VecEnv):
         ang_body = quat_rotate_inverse(s.root_quat, s.root_ang_vel)
         root_pos = s.root_pos.clone()
         root_pos[:, 2] += 0.01  # avoid starting with the feet inside the floor
+        joint_pos, root_vel = s.joint_pos, s.root_lin_vel
+        ec = self.cfg.env
+        if ec.reset_joint_noise > 0:  # small perturbations: the policy must recover, not replay
+            u = 2 * torch.rand(joint_pos.shape, generator=self.gen, device=self.device) - 1
+            joint_pos = torch.clamp(joint_pos + ec.reset_joint_noise * u, self.q_lower, self.q_upper)
+        if ec.reset_root_vel_noise > 0:
+            u = 2 * torch.rand(root_vel.shape, generator=self.gen, device=self.device) - 1
+            root_vel = root_vel + ec.reset_root_vel_noise * u
         self.sim.set_state(
             ids_np,
             *(
                 x.double().cpu().numpy()
-                for x in (root_pos, s.root_quat, s.root_lin_vel, ang_body, s.joint_pos, s.joint_vel)
+                for x in (root_pos, s.root_quat, root_vel, ang_body, joint_pos, s.joint_vel)
             ),
         )
         self.episode_length_buf[ids] = 0

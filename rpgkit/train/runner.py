@@ -367,15 +367,30 @@ class MultiExpertRunner:
         )
 
     def initialize_from(self, path: str | os.PathLike) -> None:
-        """Start every expert's actor from the actor of the expert checkpoint ``path`` (``init_from``).
+        """Start the experts' actors from ``init_from``: one expert checkpoint for all, or a run folder.
 
-        The checkpoint must share joint order, actor observation layout, gains and MLP widths; its action
-        noise is replaced by ``ppo.init_noise_std`` and the critics keep their fresh initialization.
+        A run folder (one with ``experts/``) starts each expert from the expert of the same skill there
+        (``latest.pt``, else the committed ``policy.pt``). Checkpoints must share joint order, actor
+        observation layout, gains and MLP widths; the action noise is replaced by ``ppo.init_noise_std``
+        and the critics keep their fresh initialization.
         """
-        from rpgkit.train.checkpoint import load_expert_checkpoint
+        from rpgkit.train.checkpoint import folder_checkpoint, load_expert_checkpoint
 
         path = Path(path)
-        ck = load_expert_checkpoint(path)
+        if (path / "experts").is_dir():
+            sources = []
+            for skill in self.skills:
+                f = folder_checkpoint(path / "experts" / skill)
+                if f is None:
+                    have = sorted(p.name for p in (path / "experts").iterdir() if p.is_dir())
+                    raise RpgkitError(f"init_from {path}: no expert for skill {skill!r}; the run has {have}")
+                sources.append(f)
+        else:
+            sources = [path] * len(self.skills)
+        for alg, src in zip(self.algs, sources, strict=True):
+            self._load_actor(alg, src, load_expert_checkpoint(src))
+
+    def _load_actor(self, alg, path: Path, ck: dict) -> None:
         env, pc = self.env, self.cfg.ppo
         checks = {
             "joint_names": (list(ck["joint_names"]), list(env.robot.joint_names)),
@@ -394,9 +409,8 @@ class MultiExpertRunner:
                 )
         state = dict(ck["actor_state_dict"])
         std_key = "distribution.std_param"
-        for alg in self.algs:
-            state[std_key] = torch.full_like(alg.actor.state_dict()[std_key], pc.init_noise_std)
-            alg.actor.load_state_dict(state, strict=True)
+        state[std_key] = torch.full_like(alg.actor.state_dict()[std_key], pc.init_noise_std)
+        alg.actor.load_state_dict(state, strict=True)
 
     def resume(self) -> None:
         """Load every expert's ``latest.pt`` and the runner state of ``run_dir``."""

@@ -1,0 +1,131 @@
+"""Where a reset world starts in its clip: uniform reference-state init, or failure-adaptive bins.
+
+Uniform RSI (DeepMimic, ASAP) draws the start time uniformly over the clip. With few worlds most of
+those starts replay parts the policy already masters, while the one hard second (a jump's landing,
+a kick's swing) is seen rarely. The adaptive sampler (the idea of BeyondMimic/mjlab's ``adaptive``
+mode) cuts every clip into bins of ``bin_s`` seconds, keeps an exponential moving average of how
+many episodes failed in each bin per iteration, and draws start bins with probability
+
+    p(b) = uniform_share / B_clip + (1 - uniform_share) * f(b) / sum_clip f
+
+where ``f`` is the failure EMA spread a little backwards in time (``kernel``: a failure at bin b
+also makes starts at b-1, b-2 likelier, so the policy arrives at the hard part with momentum),
+plus ``floor`` so that clips without failures stay uniform. Within a bin the time is uniform.
+All tensors live on the env's device; one sampler serves every clip of the library.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class StartSamplingConfig:
+    """Start-state sampling of reset worlds.
+
+    Attributes:
+        mode: ``uniform`` (reference-state init over the whole clip) or ``adaptive`` (failure bins).
+        bin_s: bin length [s].
+        uniform_share: share of the probability spread uniformly over a clip's bins.
+        ema: weight of the newest control step's failure counts in the moving average (0.002: a
+            horizon of ~500 steps, about 20 PPO iterations).
+        kernel: weights of the failure spread to the bin itself and the bins before it.
+        floor: added to every bin's failure rate so untouched clips stay uniform.
+    """
+
+    mode: str = "uniform"
+    bin_s: float = 1.0
+    uniform_share: float = 0.2
+    ema: float = 0.002
+    kernel: tuple[float, ...] = (1.0, 0.5, 0.25)
+    floor: float = 1e-3
+
+
+class StartSampler:
+    """Start times for reset worlds (see module docstring).
+
+    Args:
+        lengths: (C,) clip durations [s].
+        cfg: the sampling settings.
+        truncate: keep starts at least this far from the clip's end [s] (one control step).
+    """
+
+    MODES = ("uniform", "adaptive")
+
+    def __init__(self, lengths: torch.Tensor, cfg: StartSamplingConfig, truncate: float, device) -> None:
+        if cfg.mode not in self.MODES:
+            from rpgkit.errors import RpgkitError
+
+            raise RpgkitError(f"sampling.mode: unknown mode {cfg.mode!r}; valid modes: {list(self.MODES)}")
+        self.cfg, self.device = cfg, device
+        self.usable = (lengths.to(device).float() - truncate).clamp(min=0.0)  # (C,)
+        self.num_bins = torch.clamp(torch.ceil(self.usable / cfg.bin_s), min=1).long()  # (C,)
+        self.max_bins = int(self.num_bins.max())
+        C, B = len(lengths), self.max_bins
+        self.valid = torch.arange(B, device=device)[None, :] < self.num_bins[:, None]  # (C, B)
+        self.failure = torch.zeros(C, B, device=device)  # EMA of failures per iteration in each bin
+        self._fail_count = torch.zeros(C, B, device=device)
+
+    # ------------------------------------------------------------------ sampling
+    def probabilities(self) -> torch.Tensor:
+        """(C, B) start-bin probabilities of each clip (rows sum to 1 over its bins)."""
+        valid = self.valid.float()
+        uniform = valid / valid.sum(-1, keepdim=True)
+        if self.cfg.mode == "uniform":
+            return uniform
+        f = self._spread(self.failure) * valid + self.cfg.floor * valid
+        adaptive = f / f.sum(-1, keepdim=True)
+        u = self.cfg.uniform_share
+        return u * uniform + (1 - u) * adaptive
+
+    def sample(self, clips: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(n,) start times [s] for worlds that start clips ``clips`` (n,)."""
+        if len(clips) == 0:
+            return torch.zeros(0, device=self.device)
+        usable = self.usable[clips]
+        if self.cfg.mode == "uniform":
+            return torch.rand(len(clips), generator=generator, device=self.device) * usable
+        p = self.probabilities()[clips]
+        b = torch.multinomial(p, 1, generator=generator).squeeze(-1)
+        u = torch.rand(len(clips), generator=generator, device=self.device)
+        t = (b.float() + u) * self.cfg.bin_s
+        return torch.minimum(t, usable)
+
+    # ------------------------------------------------------------------ statistics
+    def bin_of(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+        b = torch.floor(times / self.cfg.bin_s).long()
+        return torch.minimum(b.clamp(min=0), self.num_bins[clips] - 1)
+
+    def record_failures(self, clips: torch.Tensor, times: torch.Tensor) -> None:
+        """Count terminations of worlds on ``clips`` at reference ``times`` [s] in the bin where they happened."""
+        if len(clips) == 0:
+            return
+        flat = clips * self.max_bins + self.bin_of(clips, times)
+        self._fail_count.view(-1).index_add_(0, flat, torch.ones_like(times))
+
+    def update(self) -> None:
+        """Fold the counts since the last call into the failure EMA (once per control step)."""
+        a = self.cfg.ema
+        self.failure = (1 - a) * self.failure + a * self._fail_count
+        self._fail_count.zero_()
+
+    def _spread(self, f: torch.Tensor) -> torch.Tensor:
+        # A failure at bin b raises the start odds of b, b-1, ... with the kernel's weights.
+        out = torch.zeros_like(f)
+        for k, w in enumerate(self.cfg.kernel):
+            if k == 0:
+                out += w * f
+            else:
+                out[:, :-k] += w * f[:, k:]
+        return out
+
+    def state_dict(self) -> dict:
+        return {"failure": self.failure.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        f = state["failure"].to(self.device)
+        if f.shape != self.failure.shape:
+            return  # another clip set: start the statistics afresh
+        self.failure = f
