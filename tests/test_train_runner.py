@@ -187,3 +187,23 @@ def test_init_from_starts_every_expert_from_one_actor(tmp_path):
     wide = dataclasses.replace(cfg.ppo, actor_hidden_dims=(64, 32))
     with pytest.raises(RpgkitError, match=r"init_from .*actor_hidden_dims"):
         train_experts(SAMPLE, tmp_path / "bad", cfg.replace(init_from=init, ppo=wide), log=False)
+
+
+def test_overlap_collects_with_frozen_copies_while_the_experts_learn(lib, tmp_path):
+    import dataclasses
+
+    cfg = tiny_cfg()
+    cfg = cfg.replace(iterations=3, ppo=dataclasses.replace(cfg.ppo, overlap=True))
+    r = train_experts(lib.motions, tmp_path, cfg, log=False)
+    assert r.iteration == 3 and len(r.timings) == 3
+    T, N = cfg.ppo.num_steps_per_env, cfg.num_envs
+    assert r.env_steps == 4 * T * N  # the first rollout is collected before the loop
+    # the frozen copies are refreshed from the live experts: same weights and normalizer after a refresh
+    obs = r.env.get_observations()
+    for (actor, critic), alg in zip(r._frozen_models(), r.algs, strict=True):
+        torch.testing.assert_close(actor(obs), alg.actor(obs))
+        torch.testing.assert_close(critic(obs), alg.critic(obs))
+        assert actor is not alg.actor
+    for row in r.timings:
+        assert row["physics"] > 0 and row["learn_s"] > 0 and row["wall_s"] > 0
+    r.env.close()

@@ -110,7 +110,8 @@ class EnvConfig:
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """PPO and network settings (ASAP/PBHC ``ppo.yaml``; rsl-rl-lib 5.5.1 ``PPO`` arguments)."""
+    """PPO and network settings (ASAP/PBHC ``ppo.yaml``; rsl-rl-lib 5.5.1 ``PPO`` arguments), plus how the
+    update runs (``overlap``, ``fused_adam``, ``mixed_precision``: speed, not the algorithm)."""
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
@@ -129,6 +130,14 @@ class PPOConfig:
     max_grad_norm: float = 1.0
     schedule: str = "adaptive"
     desired_kl: float = 0.01
+    # Collect the next rollout while the experts learn from the last one (two cores busy at once; a
+    # one-iteration policy lag; not bitwise reproducible, since both threads draw from torch's RNG).
+    overlap: bool = False
+    # Adam with the fused (single-kernel) step.
+    fused_adam: bool = True
+    # bf16 autocast of the PPO update's forward passes (rsl-rl's use_mixed_precision): pays off only on
+    # CPUs with AMX / AVX512-BF16 (benchmarks/train_throughput.py measures it).
+    mixed_precision: bool = False
 
 
 @dataclass(frozen=True)

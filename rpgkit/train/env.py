@@ -22,6 +22,9 @@ this step without a reset) and ``episode`` (per-term means of the episodes that 
 
 from __future__ import annotations
 
+import time
+from collections import defaultdict
+
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
@@ -160,6 +163,8 @@ class TrackingEnv(VecEnv):
         if unknown:
             raise RpgkitError(f"rewards.weights: unknown terms {unknown}; valid terms: {list(REWARD_TERMS)}")
         self.last_torque = torch.zeros(N, J, **f32)
+        # Seconds spent per phase of ``step`` since the last ``pop_timing`` (benchmarks/train_throughput.py).
+        self.timing: dict[str, float] = defaultdict(float)
         self.episode_sums = {k: torch.zeros(N, **f32) for k in self.reward_terms}
         self._privileged()
         self._reset(torch.arange(N, device=dev))
@@ -179,7 +184,9 @@ class TrackingEnv(VecEnv):
         self.actions = actions.detach().to(dev).clamp(-ec.action_clip, ec.action_clip)
         base = self._ref.joint_pos if ec.residual_actions else self.default_q
         targets = base + self.robot.action_scale * self.actions
+        clock = time.perf_counter()
         self.sim.step(targets.double().cpu().numpy())
+        clock = self._tick("physics", clock)
         self.episode_length_buf += 1
         state = self.robot_state()
 
@@ -224,14 +231,28 @@ class TrackingEnv(VecEnv):
         done_ids = torch.nonzero(dones).flatten()
         if len(done_ids):
             extras["episode"] = self._episode_log(done_ids)
+        clock = self._tick("rewards_terminations", clock)
         sw_ids = torch.nonzero(switched).flatten()
         if len(sw_ids):
             self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
         if len(done_ids):
             self._reset(done_ids)
         self._push()
+        clock = self._tick("resets", clock)
         self._obs = self._compute_obs(done_ids)
+        self._tick("reference_observations", clock)
         return self._obs, rew, dones, extras
+
+    def _tick(self, phase: str, since: float) -> float:
+        now = time.perf_counter()
+        self.timing[phase] += now - since
+        return now
+
+    def pop_timing(self) -> dict[str, float]:
+        """Seconds per phase of ``step`` (physics, rewards_terminations, resets, reference_observations)
+        since the last call."""
+        out, self.timing = dict(self.timing), defaultdict(float)
+        return out
 
     # ------------------------------------------------------------------ state
     def robot_state(self) -> RobotState:

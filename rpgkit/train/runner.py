@@ -15,8 +15,10 @@ Run folder: ``config.yaml``, ``experts/<skill>/model_<iter>.pt`` + ``latest.pt``
 
 from __future__ import annotations
 
+import copy
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import torch
@@ -93,8 +95,17 @@ class MultiExpertRunner:
                     schedule=pc.schedule,
                     desired_kl=pc.desired_kl,
                     device=self.device,
+                    use_mixed_precision=pc.mixed_precision,
                 )
             )
+            if pc.fused_adam:  # one kernel per step instead of a loop over parameter tensors
+                alg = self.algs[-1]
+                params = [p for g in alg.optimizer.param_groups for p in g["params"]]
+                alg.optimizer = torch.optim.Adam(params, lr=pc.learning_rate, fused=True)
+        self.timings: list[dict] = []
+        self._frozen = None
+        if pc.overlap:  # before any forward pass (see _frozen_models)
+            self._frozen_models()
         self.iteration = 0
         self.env_steps = 0
         self.wall_s = 0.0
@@ -107,35 +118,120 @@ class MultiExpertRunner:
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
-    def act(self, obs: TensorDict, skill: torch.Tensor, stochastic: bool = True):
-        """Actions (N, J) of each world's active expert, plus (values, log_prob, mean, std) for storage."""
+    def act(self, obs: TensorDict, skill: torch.Tensor, stochastic: bool = True, models=None):
+        """Actions (N, J) of each world's active expert, plus (values, log_prob, mean, std) for storage.
+
+        ``models``: the (actor, critic) pair of every expert that acts (default: the live ones); the
+        overlapped loop passes frozen copies while the live ones are being updated.
+        """
+        models = models if models is not None else [(alg.actor, alg.critic) for alg in self.algs]
         N, J = obs.batch_size[0], self.env.num_actions
         actions = torch.zeros(N, J, device=self.device)
         values = torch.zeros(N, device=self.device)
         logp = torch.zeros(N, device=self.device)
         mean = torch.zeros(N, J, device=self.device)
         std = torch.ones(N, J, device=self.device)
-        for m, alg in enumerate(self.algs):
+        for m, (actor, critic) in enumerate(models):
             ids = torch.nonzero(skill == m).flatten()
             if len(ids) == 0:
                 continue
-            o = obs[ids]
-            a = alg.actor(o, stochastic_output=stochastic)
-            actions[ids] = a
-            values[ids] = alg.critic(o).squeeze(-1)
+            whole = len(ids) == N  # one expert owns every world (the baseline, one skill): no gather/scatter
+            o = obs if whole else obs[ids]
+            a = actor(o, stochastic_output=stochastic)
+            v = critic(o).squeeze(-1)
+            if whole:
+                actions, values = a, v
+            else:
+                actions[ids], values[ids] = a, v
             if stochastic:
-                logp[ids] = alg.actor.get_output_log_prob(a)
-                mu, sd = alg.actor.output_distribution_params
-                mean[ids], std[ids] = mu, sd
+                lp = actor.get_output_log_prob(a)
+                mu, sd = actor.output_distribution_params
+                if whole:
+                    logp, mean, std = lp, mu, sd.expand_as(mu)
+                else:
+                    logp[ids], mean[ids], std[ids] = lp, mu, sd
         return actions, values, logp, mean, std
+
+    def _frozen_models(self):
+        """Copies of every expert's (actor, critic) that act while the live ones learn (overlap).
+
+        The copies are made once (a module that has run a forward pass with autograd cannot be deep-copied)
+        and refreshed with the live weights and normalizer statistics each iteration."""
+        if self._frozen is None:
+            self._frozen = [(copy.deepcopy(alg.actor), copy.deepcopy(alg.critic)) for alg in self.algs]
+        for (actor, critic), alg in zip(self._frozen, self.algs, strict=True):
+            actor.load_state_dict(alg.actor.state_dict())
+            critic.load_state_dict(alg.critic.state_dict())
+            actor.eval(), critic.eval()
+        return self._frozen
+
+    def _collect(self, obs: TensorDict, models=None) -> tuple[dict, TensorDict]:
+        """One rollout of ``ppo.num_steps_per_env`` control steps in every world."""
+        pc, env = self.cfg.ppo, self.env
+        T, N, J, M = pc.num_steps_per_env, env.num_envs, env.num_actions, len(self.algs)
+        t0 = time.perf_counter()
+        r = {
+            "obs": TensorDict(
+                {k: torch.zeros(T, N, d, device=self.device) for k, d in self.obs_dims.items()}, batch_size=[T, N]
+            ),
+            **{k: torch.zeros(T, N, device=self.device) for k in ("values", "logp", "rewards", "cut", "done")},
+            "actions": torch.zeros(T, N, J, device=self.device),
+            "mean": torch.zeros(T, N, J, device=self.device),
+            "std": torch.zeros(T, N, J, device=self.device),
+            "skill": torch.zeros(T, N, dtype=torch.long, device=self.device),
+            "term_sums": torch.zeros(M, len(TRACKING_TERMS), device=self.device),
+            "ep_logs": [],
+            "switches": 0,
+        }
+        policy_s = 0.0
+        for t in range(T):
+            skill = env.skill.clone()
+            tp = time.perf_counter()
+            a, v, lp, mu, sd = self.act(obs, skill, models=models)
+            policy_s += time.perf_counter() - tp
+            r["obs"][t] = obs
+            r["actions"][t], r["mean"][t], r["std"][t], r["skill"][t] = a, mu, sd, skill
+            r["values"][t], r["logp"][t] = v, lp
+            obs, rew, dones, extras = env.step(a)
+            # Time-outs and skill switches end the acting expert's trajectory without a terminal
+            # state: bootstrap with its value (rsl-rl's time-out rule).
+            boot = extras["time_outs"] | extras["switched"]
+            r["rewards"][t] = rew + pc.gamma * v * boot.float()
+            r["cut"][t] = (dones | extras["switched"]).float()
+            r["done"][t] = dones.float()
+            terms = torch.stack([extras["reward_terms"][k] for k in TRACKING_TERMS], dim=-1)
+            r["term_sums"].index_add_(0, skill, terms)
+            r["switches"] += int(extras["switched"].sum())
+            if "episode" in extras:
+                r["ep_logs"].append({**extras["episode"], "_n": int(dones.sum())})
+        r["last_values"] = self.act(obs, env.skill, stochastic=False, models=models)[1]
+        r["collect_s"] = time.perf_counter() - t0
+        r["policy_s"] = policy_s
+        self.env_steps += T * N
+        return r, obs
+
+    def _learn_from(self, r: dict) -> list[dict]:
+        """GAE and every expert's PPO update on rollout ``r``; sets ``r["learn_s"]``."""
+        t1 = time.perf_counter()
+        returns, adv = self._gae(r["rewards"], r["values"], r["cut"], r["last_values"])
+        losses = self._update(r["obs"], r["actions"], r["values"], returns, adv, r["logp"], r["mean"], r["std"],
+                              r["skill"])
+        r["learn_s"] = time.perf_counter() - t1
+        return losses
 
     # ------------------------------------------------------------------ training loop
     def learn(self, iterations: int, max_wall_s: float | None = None) -> None:
-        """Run ``iterations`` PPO iterations (fewer if ``max_wall_s`` seconds of wall time pass first)."""
+        """Run ``iterations`` PPO iterations (fewer if ``max_wall_s`` seconds of wall time pass first).
+
+        With ``ppo.overlap`` the next rollout is collected (physics + env terms, main thread, by frozen
+        copies of the experts) while the experts learn from the last one (a second thread: torch and
+        MuJoCo release the GIL), so the two cores work at once. The price is a one-iteration policy
+        lag, which PPO's ratio clipping absorbs (docs/training.md measures it).
+        """
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         pc, env = self.cfg.ppo, self.env
-        T, N, J, M = pc.num_steps_per_env, env.num_envs, env.num_actions, len(self.algs)
+        T, N, M = pc.num_steps_per_env, env.num_envs, len(self.algs)
         self._open_logs()
         obs = env.get_observations()
         start_it = self.iteration
@@ -147,57 +243,38 @@ class MultiExpertRunner:
             disable=not self.log,
             transient=False,
         )
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ppo-update") if pc.overlap else None
         with progress:
             task = progress.add_task("", total=start_it + iterations, completed=start_it)
             learn_t0 = time.perf_counter()
+            rollout = None
+            if pc.overlap and iterations > 0:
+                rollout, obs = self._collect(obs)
             for _ in range(iterations):
                 t0 = time.perf_counter()
-                buf_obs = TensorDict(
-                    {k: torch.zeros(T, N, d, device=self.device) for k, d in self.obs_dims.items()}, batch_size=[T, N]
-                )
-                buf = {k: torch.zeros(T, N, device=self.device) for k in ("values", "logp", "rewards", "cut", "done")}
-                buf_actions = torch.zeros(T, N, J, device=self.device)
-                buf_mean = torch.zeros(T, N, J, device=self.device)
-                buf_std = torch.zeros(T, N, J, device=self.device)
-                buf_skill = torch.zeros(T, N, dtype=torch.long, device=self.device)
-                term_sums = torch.zeros(M, len(TRACKING_TERMS), device=self.device)
-                ep_logs: list[dict] = []
-                self._switches = 0
-                for t in range(T):
-                    skill = env.skill.clone()
-                    a, v, lp, mu, sd = self.act(obs, skill)
-                    buf_obs[t] = obs
-                    buf_actions[t], buf_mean[t], buf_std[t], buf_skill[t] = a, mu, sd, skill
-                    buf["values"][t], buf["logp"][t] = v, lp
-                    obs, rew, dones, extras = env.step(a)
-                    # Time-outs and skill switches end the acting expert's trajectory without a terminal
-                    # state: bootstrap with its value (rsl-rl's time-out rule).
-                    boot = extras["time_outs"] | extras["switched"]
-                    buf["rewards"][t] = rew + pc.gamma * v * boot.float()
-                    buf["cut"][t] = (dones | extras["switched"]).float()
-                    buf["done"][t] = dones.float()
-                    terms = torch.stack([extras["reward_terms"][k] for k in TRACKING_TERMS], dim=-1)
-                    term_sums.index_add_(0, skill, terms)
-                    self._switches += int(extras["switched"].sum())
-                    if "episode" in extras:
-                        ep_logs.append({**extras["episode"], "_n": int(dones.sum())})
-                collect_s = time.perf_counter() - t0
-                last_values = self.act(obs, env.skill, stochastic=False)[1]
-                returns, adv = self._gae(buf["rewards"], buf["values"], buf["cut"], last_values)
-                t1 = time.perf_counter()
-                losses = self._update(
-                    buf_obs, buf_actions, buf["values"], returns, adv, buf["logp"], buf_mean, buf_std, buf_skill
-                )
-                learn_s = time.perf_counter() - t1
+                if pc.overlap:
+                    frozen = self._frozen_models()
+                    pending = pool.submit(self._learn_from, rollout)
+                    next_rollout, obs = self._collect(obs, models=frozen)
+                    losses = pending.result()
+                else:
+                    rollout, obs = self._collect(obs)
+                    losses = self._learn_from(rollout)
                 self.iteration += 1
-                self.env_steps += T * N
                 it_s = time.perf_counter() - t0
                 self.wall_s += it_s
-                counts = torch.bincount(buf_skill.flatten(), minlength=M).float()
+                self._switches = rollout["switches"]
+                counts = torch.bincount(rollout["skill"].flatten(), minlength=M).float()
                 row = self._metrics(
-                    buf["rewards"], buf_skill, counts, term_sums, ep_logs, losses, T * N / it_s, collect_s, learn_s
+                    rollout["rewards"], rollout["skill"], counts, rollout["term_sums"], rollout["ep_logs"], losses,
+                    T * N / it_s, rollout["collect_s"], rollout["learn_s"],
                 )
                 self._write_row(row)
+                # Where this iteration's time went (benchmarks/train_throughput.py reads it).
+                self.timings.append({"wall_s": it_s, "env_steps": T * N, **env.pop_timing(),
+                                     **{k: rollout[k] for k in ("collect_s", "learn_s", "policy_s")}})
+                if pc.overlap:
+                    rollout = next_rollout
                 progress.update(
                     task,
                     completed=self.iteration,
@@ -210,6 +287,8 @@ class MultiExpertRunner:
                     self.save()
                 if max_wall_s is not None and time.perf_counter() - learn_t0 > max_wall_s:
                     break
+        if pool is not None:
+            pool.shutdown()
         self.save()
         self._log.flush()
 
