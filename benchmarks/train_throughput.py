@@ -219,7 +219,9 @@ def main() -> int:
 
 
 def _print(r: dict) -> None:
-    flag = f"  CONTENDED (others used {r['others_cores']:.2f} cores): rerun on a quiet machine" if r["contended"] else ""
+    flag = ""
+    if r["contended"]:
+        flag = f"  CONTENDED (others used {r['others_cores']:.2f} cores): rerun on a quiet machine"
     print(f"{r['name']:<34} {r['env_steps_per_s']:8.0f} env-steps/s  limit {r['physics_limit']:8.0f}  "
           f"ratio {r['ratio']:.2f}  (physics threads {r['physics_threads']}, load {r['loadavg']:.2f}){flag}")
     ph = r.get("phases_s_per_iteration")
