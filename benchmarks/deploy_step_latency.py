@@ -45,13 +45,13 @@ def main() -> None:
     torch.set_num_threads(1)
     from test_gating_policy import expert_checkpoint
 
-    from rpgkit.deploy.export import OnnxPolicy, PolicyMetadata, export_onnx
-    from rpgkit.deploy.policy import PolicyInput
     from rpgkit.motionlib import load_motion
+    from rpgkit.policy.checkpoint import ExpertPolicy
+    from rpgkit.policy.gating import GatedPolicy
+    from rpgkit.policy.interface import PolicyInput
+    from rpgkit.policy.onnx import OnnxPolicy, PolicyMetadata, export_onnx
+    from rpgkit.policy.tracking_policy import TrackingPolicy, exportable
     from rpgkit.robot import load_robot
-    from rpgkit.train.checkpoint import ExpertPolicy
-    from rpgkit.train.gating import GatedPolicy
-    from rpgkit.train.gating_policy import TrackingPolicy, exportable
 
     robot = load_robot("g1_23dof")
     skills = ("jump", "punch", "sword", "kick")
@@ -79,7 +79,7 @@ def main() -> None:
     data = Path(os.environ.get("RPGKIT_DATA", REPO.parent / "shared" / "data"))
     dec = data / "asap/policies/dec_loco_g1_29dof.onnx"
     if dec.is_file():
-        from rpgkit.deploy.locomotion import AsapDecLocoPolicy
+        from rpgkit.policy.locomotion import AsapDecLocoPolicy
 
         loco = AsapDecLocoPolicy(dec, robot)
         loco.set_command((0.3, 0.0), 0.0)

@@ -28,13 +28,14 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
-from rpgkit.deploy.asap import AsapObsConventions, AsapTrackingPolicy
-from rpgkit.deploy.metrics import tracking_metrics
-from rpgkit.deploy.policy import ControlSpec, PolicyInput
-from rpgkit.deploy.reference import ReferenceClip, grounded_motion, load_reference
-from rpgkit.deploy.sim2sim import Sim2SimConfig, Sim2SimRunner, _quat_rotate_inverse
-from rpgkit.deploy.tables import atomic_write_text
+from rpgkit.eval.metrics import tracking_metrics
+from rpgkit.eval.sim2sim import Sim2SimConfig, Sim2SimRunner, _quat_rotate_inverse
+from rpgkit.eval.tables import atomic_write_text
+from rpgkit.motionlib.ground import grounded
+from rpgkit.policy.asap import AsapObsConventions, AsapTrackingPolicy
+from rpgkit.policy.interface import ControlSpec, PolicyInput
 from rpgkit.robot import load_robot
+from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("RPGKIT_DATA", REPO.parent / "shared" / "data"))
@@ -127,7 +128,7 @@ def main() -> int:
     names = load_robot("g1_23dof").joint_names
     for skill, (onnx, clip_file) in PAIRS.items():
         # Grounded like `rpgkit eval` and `rpgkit train` do (the kick clip floats 4.3 cm, the jump 6.8 cm).
-        clip = ReferenceClip(grounded_motion(load_reference(DATA / "asap/g1" / clip_file)))
+        clip = ReferenceClip(grounded(load_reference(DATA / "asap/g1" / clip_file)))
         results[skill] = {}
         for variant in track(list(VARIANTS), description=f"{skill}", console=console):
             cfg_over, conv, (gains, pose) = VARIANTS[variant]

@@ -18,12 +18,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rpgkit.deploy.policy import ReferenceHoldPolicy
-from rpgkit.deploy.reference import ReferenceClip
-from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
-from rpgkit.deploy.tables import atomic_write_text
+from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.eval.tables import atomic_write_text
 from rpgkit.motionlib import RobotMotion
+from rpgkit.policy.interface import ReferenceHoldPolicy
 from rpgkit.robot import load_robot
+from rpgkit.tracking.reference import ReferenceClip
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -31,7 +31,7 @@ REPO = Path(__file__).resolve().parents[1]
 def evaluate(run: Path, strategy: str, steps: int, num_envs: int, seed: int) -> dict:
     import dataclasses
 
-    from rpgkit.train.gating import read_bundle
+    from rpgkit.policy.gating import read_bundle
     from rpgkit.train.gating_runner import GatingConfig, GatingRunner, _mix, build_gating_env
     from rpgkit.train.rewards import TRACKING_TERMS
 

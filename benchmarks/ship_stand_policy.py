@@ -23,7 +23,7 @@ KEEP = ("actor_state_dict", "obs_layout", "joint_names", "skill", "kp", "kd", "a
 def stand_time(policy, seconds: float) -> float:
     """Seconds until the first fall (or ``seconds``) with ``policy`` in the locomotion slot, no command."""
     from rpgkit.deploy.pipeline import MujocoSession, PipelineStep, SimConfig
-    from rpgkit.deploy.policy import PolicyInput
+    from rpgkit.policy.interface import PolicyInput
 
     sim = MujocoSession(SimConfig())
     sim.reset(policy.control.default_joint_pos)
@@ -49,11 +49,11 @@ def main() -> None:
     ap.add_argument("checkpoint", type=Path)
     ap.add_argument("--seconds", type=float, default=20.0)
     args = ap.parse_args()
-    from rpgkit.deploy.policy import ZeroActionPolicy
     from rpgkit.deploy.session import StandLocomotion
+    from rpgkit.policy.checkpoint import atomic_torch_save
+    from rpgkit.policy.interface import ZeroActionPolicy
+    from rpgkit.policy.tracking_policy import load_tracking_policy
     from rpgkit.robot import load_robot
-    from rpgkit.train.checkpoint import atomic_torch_save
-    from rpgkit.train.gating_policy import load_tracking_policy
 
     ck = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
     slim = {k: ck[k] for k in KEEP if k in ck}

@@ -38,10 +38,12 @@ def main() -> None:
     import mujoco
 
     from rpgkit.motionlib import MotionLib
+    from rpgkit.motionlib.ground import grounded_library
+    from rpgkit.policy import load_expert
     from rpgkit.sim import DomainRandConfig
-    from rpgkit.train import ObsConfig, TrainConfig, load_expert
+    from rpgkit.tracking import ObsConfig
+    from rpgkit.train import TrainConfig
     from rpgkit.train.env import TrackingEnv
-    from rpgkit.train.motions import grounded_library
 
     torch.set_num_threads(1)
     expert = load_expert(args.expert)
@@ -61,7 +63,7 @@ def main() -> None:
     # Start at the clip's first frame (the env's reset draws a random time).
     env.ref_time[:] = 0.0
     s = lib.query(env.motion_id, env.ref_time)
-    from rpgkit.train.rotations import quat_rotate_inverse
+    from rpgkit.tracking.rotations import quat_rotate_inverse
 
     env.sim.set_state(
         [0],

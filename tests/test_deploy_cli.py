@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 from rpgkit.cli import app
 from rpgkit.motionlib import load_motion
-from rpgkit.train.checkpoint import ExpertPolicy
-from rpgkit.train.gating import GatedPolicy, save_gated_bundle
+from rpgkit.policy.checkpoint import ExpertPolicy
+from rpgkit.policy.gating import GatedPolicy, save_gated_bundle
 
 REPO = Path(__file__).resolve().parents[1]
 runner = CliRunner()

@@ -6,7 +6,8 @@ import onnx
 import pytest
 import torch
 
-from rpgkit.deploy.export import (
+from rpgkit.errors import RpgkitError
+from rpgkit.policy.onnx import (
     OnnxPolicy,
     PolicyFileError,
     PolicyMetadata,
@@ -14,7 +15,6 @@ from rpgkit.deploy.export import (
     onnx_parity,
     read_onnx_metadata,
 )
-from rpgkit.errors import RpgkitError
 
 # The paper's actor observation (Table I): 715 values.
 OBS_TERMS = (

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rpgkit.deploy.locomotion import AsapDecLocoPolicy, OnnxLocomotionPolicy, load_locomotion
 from rpgkit.deploy.pipeline import MujocoSession, SimConfig
-from rpgkit.deploy.policy import PolicyInput
 from rpgkit.errors import RpgkitError
+from rpgkit.policy.interface import PolicyInput
+from rpgkit.policy.locomotion import AsapDecLocoPolicy, OnnxLocomotionPolicy, load_locomotion
 
 # Offsets of the per-frame terms in the 500-value observation (alphabetical, history after dof_vel).
 OFF = {
@@ -117,7 +117,7 @@ def test_load_locomotion_errors(tmp_path):
 def test_rpgkit_locomotion_onnx_round_trip(tmp_path, robot23):
     import torch
 
-    from rpgkit.deploy.export import PolicyMetadata, export_onnx
+    from rpgkit.policy.onnx import PolicyMetadata, export_onnx
 
     terms = (
         ("root_ang_vel", 3),
@@ -156,8 +156,8 @@ def test_shipped_stand_policy_stands():
     sys.path.insert(0, str(repo / "benchmarks"))
     from ship_stand_policy import stand_time
 
-    from rpgkit.deploy.policy import ZeroActionPolicy
     from rpgkit.deploy.session import load_locomotion_slot
+    from rpgkit.policy.interface import ZeroActionPolicy
     from rpgkit.robot import load_robot
 
     stand = load_locomotion_slot("stand")

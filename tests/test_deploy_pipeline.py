@@ -16,10 +16,10 @@ from rpgkit.deploy.pipeline import (
     SkillLibrary,
     run_sim,
 )
-from rpgkit.deploy.policy import ControlSpec, PolicyOutput
-from rpgkit.deploy.reference import ReferenceClip
 from rpgkit.errors import UnknownNameError
 from rpgkit.motionlib import RobotMotion
+from rpgkit.policy.interface import ControlSpec, PolicyOutput
+from rpgkit.tracking.reference import ReferenceClip
 
 
 class Marker:
@@ -155,7 +155,7 @@ def test_estop_latches_damping_and_unknown_skill(rig):
 
 @pytest.mark.slow
 def test_asap_combo_in_mujoco_no_fall(rpgkit_data, tmp_path):
-    from rpgkit.deploy.locomotion import AsapDecLocoPolicy
+    from rpgkit.policy.locomotion import AsapDecLocoPolicy
 
     g1, pol = rpgkit_data / "asap/g1", rpgkit_data / "asap/policies"
     manifest = tmp_path / "skills.yaml"

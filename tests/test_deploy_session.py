@@ -53,7 +53,7 @@ class _StillLoco:
     """Locomotion stand-in: hold the default pose (the loop, not the policy, is under test)."""
 
     def __init__(self, robot) -> None:
-        from rpgkit.deploy.policy import ZeroActionPolicy
+        from rpgkit.policy.interface import ZeroActionPolicy
 
         self._p = ZeroActionPolicy(robot)
         self.name, self.control = "still", self._p.control

@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rpgkit.deploy.asap import ASAP_OBS_DIM, AsapObsConventions, AsapObservation, AsapTrackingPolicy
-from rpgkit.deploy.metrics import tracking_metrics
-from rpgkit.deploy.policy import PolicyInput, ReferenceHoldPolicy, ZeroActionPolicy, load_policy
-from rpgkit.deploy.reference import ReferenceClip, load_reference
-from rpgkit.deploy.sim2sim import Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
+from rpgkit.eval.metrics import tracking_metrics
+from rpgkit.eval.sim2sim import Sim2SimConfig, Sim2SimRunner
+from rpgkit.policy.asap import ASAP_OBS_DIM, AsapObsConventions, AsapObservation, AsapTrackingPolicy
+from rpgkit.policy.interface import PolicyInput, ReferenceHoldPolicy, ZeroActionPolicy
+from rpgkit.policy.loader import load_policy
 from rpgkit.robot import load_robot
+from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 PAIRS = {
     "kick": ("mimic_kick_level1.onnx", "0-motions_raw_tairantestbed_smpl_video_kick_level1_filter_amass.pkl"),

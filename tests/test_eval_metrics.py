@@ -1,4 +1,4 @@
-"""Each metric of rpgkit.deploy.metrics on synthetic trajectories with answers known in closed form."""
+"""Each metric of rpgkit.eval.metrics on synthetic trajectories with answers known in closed form."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from rpgkit.deploy import metrics
-from rpgkit.deploy.sim2sim import Rollout, Schedule
+from rpgkit.eval import metrics
+from rpgkit.eval.sim2sim import Rollout, Schedule
 
 
 def test_joint_position_error_is_mean_l2_norm_in_mrad():

@@ -7,18 +7,19 @@ import pytest
 import torch
 from test_eval_sim2sim import jump_clip, standing_clip
 
-from rpgkit.deploy.evaluate import Evaluation, write_plots
-from rpgkit.deploy.policy import ControlSpec, PolicyOutput, ZeroActionPolicy, load_policy
-from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
+from rpgkit.eval.evaluate import Evaluation, write_plots
+from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.policy.interface import ControlSpec, PolicyOutput, ZeroActionPolicy
+from rpgkit.policy.loader import load_policy
 from rpgkit.robot import load_robot
 
 
 def _write_checkpoint(path, gains="pbhc", pose="pbhc"):
     """A real rpgkit expert checkpoint (rsl-rl MLP actor) whose output layer is zero: action = 0."""
+    from rpgkit.policy.checkpoint import build_actor
+    from rpgkit.tracking.observations import actor_layout
     from rpgkit.train import TrainConfig
-    from rpgkit.train.checkpoint import build_actor
-    from rpgkit.train.observations import actor_layout
 
     robot = load_robot("g1_23dof", gains=gains, default_pose=pose)
     layout = actor_layout(robot.num_joints)
@@ -58,9 +59,9 @@ def test_rpgkit_checkpoint_runs_with_its_own_gains_and_pose(tmp_path):
 
 
 def test_rpgkit_onnx_export_runs_like_its_checkpoint(tmp_path):
-    from rpgkit.deploy.export import PolicyMetadata, export_onnx
-    from rpgkit.train.gating_policy import exportable
-    from rpgkit.train.observations import actor_layout
+    from rpgkit.policy.onnx import PolicyMetadata, export_onnx
+    from rpgkit.policy.tracking_policy import exportable
+    from rpgkit.tracking.observations import actor_layout
 
     robot = _write_checkpoint(tmp_path / "latest.pt")
     clip = jump_clip()

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rpgkit.deploy.policy import ReferenceHoldPolicy, SwitchingPolicy, ZeroActionPolicy
-from rpgkit.deploy.reference import ReferenceClip
-from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
+from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.motionlib import RobotMotion
+from rpgkit.policy.interface import ReferenceHoldPolicy, SwitchingPolicy, ZeroActionPolicy
 from rpgkit.robot import load_robot
+from rpgkit.tracking.reference import ReferenceClip
 
 FPS = 50.0
 
@@ -134,13 +134,13 @@ def test_config_from_yaml_with_overrides(tmp_path):
         Sim2SimConfig.from_yaml(path)
 
 
-def test_grounding_matches_rpgkit_train(rpgkit_data):
-    from rpgkit.deploy.reference import grounded_motion, load_reference
-    from rpgkit.train.motions import grounded
+def test_grounding_puts_the_asap_jump_clip_on_the_floor(rpgkit_data):
+    """The one grounding rule (``rpgkit.motionlib.ground``) that training and the evaluator share."""
+    from rpgkit.motionlib.ground import grounded
+    from rpgkit.tracking.reference import load_reference
 
     clip = "0-motions_raw_tairantestbed_smpl_video_jump_forward_level1_filter_amass.pkl"
     m = load_reference(rpgkit_data / "asap/g1" / clip)
-    ours, theirs = grounded_motion(m), grounded(m)
-    assert ours.meta["ground_offset_m"] == pytest.approx(theirs.meta["ground_offset_m"], abs=1e-9)
-    assert ours.meta["ground_offset_m"] == pytest.approx(-0.068, abs=0.002)  # the jump clip floats 6.8 cm
-    np.testing.assert_allclose(ours.root_pos, theirs.root_pos)
+    g = grounded(m)
+    assert g.meta["ground_offset_m"] == pytest.approx(-0.068, abs=0.002)  # the jump clip floats 6.8 cm
+    np.testing.assert_allclose(g.root_pos, m.root_pos + [0.0, 0.0, g.meta["ground_offset_m"]])

@@ -10,9 +10,9 @@ from rich.console import Console
 from typer.testing import CliRunner
 
 from rpgkit.cli import app
-from rpgkit.deploy import tables
-from rpgkit.deploy.evaluate import load_skills, parse_method, skill_name_from_path
 from rpgkit.errors import RpgkitError
+from rpgkit.eval import tables
+from rpgkit.eval.evaluate import load_skills, parse_method, skill_name_from_path
 from rpgkit.motionlib import RobotMotion
 from rpgkit.robot import load_robot
 
@@ -124,8 +124,8 @@ def test_cli_errors_are_one_line(tmp_path):
 
 
 def test_evaluation_resumes_from_its_cache(tmp_path):
-    from rpgkit.deploy.evaluate import Method, evaluate
-    from rpgkit.deploy.policy import ReferenceHoldPolicy
+    from rpgkit.eval.evaluate import Method, evaluate
+    from rpgkit.policy.interface import ReferenceHoldPolicy
 
     _write_clip(tmp_path / "a.npz", seconds=0.8)
     _write_clip(tmp_path / "b.npz", seconds=0.8)
@@ -150,8 +150,8 @@ def test_evaluation_resumes_from_its_cache(tmp_path):
 
 
 def test_video_records_transitions_without_tracking(tmp_path):
-    from rpgkit.deploy.evaluate import Method, evaluate
-    from rpgkit.deploy.policy import ReferenceHoldPolicy
+    from rpgkit.eval.evaluate import Method, evaluate
+    from rpgkit.policy.interface import ReferenceHoldPolicy
 
     _write_clip(tmp_path / "a.npz", seconds=0.4)
     _write_clip(tmp_path / "b.npz", seconds=0.4)

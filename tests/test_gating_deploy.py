@@ -7,12 +7,12 @@ import pytest
 import torch
 from test_gating_policy import SKILLS, expert_checkpoint
 
-from rpgkit.deploy.export import PolicyMetadata, export_onnx, onnx_parity, read_onnx_metadata
-from rpgkit.deploy.policy import PolicyInput
 from rpgkit.motionlib import load_motion
-from rpgkit.train.checkpoint import ExpertPolicy
-from rpgkit.train.gating import GatedPolicy, save_gated_bundle
-from rpgkit.train.gating_policy import exportable, load_tracking_policy
+from rpgkit.policy.checkpoint import ExpertPolicy
+from rpgkit.policy.gating import GatedPolicy, save_gated_bundle
+from rpgkit.policy.interface import PolicyInput
+from rpgkit.policy.onnx import PolicyMetadata, export_onnx, onnx_parity, read_onnx_metadata
+from rpgkit.policy.tracking_policy import exportable, load_tracking_policy
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from rpgkit.errors import RpgkitError
-from rpgkit.train.checkpoint import ExpertPolicy, build_actor
-from rpgkit.train.gating import (
+from rpgkit.policy.checkpoint import ExpertPolicy, build_actor
+from rpgkit.policy.gating import (
     GatedPolicy,
     GatingNetwork,
     check_experts_compatible,
@@ -15,7 +15,7 @@ from rpgkit.train.gating import (
     mix_expert_actions,
     save_gated_bundle,
 )
-from rpgkit.train.observations import actor_layout
+from rpgkit.tracking.observations import actor_layout
 
 SKILLS = ("jump", "punch", "sword", "kick")
 

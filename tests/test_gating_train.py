@@ -14,8 +14,8 @@ from test_gating_policy import expert_checkpoint
 
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import load_motion
+from rpgkit.policy.gating import load_gated_bundle
 from rpgkit.train.config import TrainConfig
-from rpgkit.train.gating import load_gated_bundle
 from rpgkit.train.gating_runner import GATING_REWARD_WEIGHTS, GatingConfig, train_gating
 
 REPO = Path(__file__).resolve().parents[1]
@@ -106,7 +106,7 @@ def test_gating_over_a_committed_expert_run(expert_run, tmp_path):
     """A fresh clone has only each expert's slim policy.pt (latest.pt is git-ignored): gating still works."""
     import shutil
 
-    from rpgkit.train.checkpoint import write_policy_file
+    from rpgkit.policy.checkpoint import write_policy_file
 
     slim_run = tmp_path / "experts"
     shutil.copytree(expert_run, slim_run)

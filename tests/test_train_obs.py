@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from rpgkit.robot import load_robot
-from rpgkit.train.observations import (
+from rpgkit.tracking.observations import (
     ActorObsBuilder,
     CriticObsBuilder,
     RobotState,
@@ -16,7 +16,7 @@ from rpgkit.train.observations import (
     critic_layout,
     projected_gravity,
 )
-from rpgkit.train.rotations import quat_mul, quat_rotate, yaw_quat
+from rpgkit.tracking.rotations import quat_mul, quat_rotate, yaw_quat
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def test_critic_privileged_terms_and_noise(robot):
     torch.testing.assert_close(o[:, sl["base_com_offset"]], com)
     torch.testing.assert_close(o[:, sl["link_mass_scale"]], mass)
     # Actor noise: bounded by the configured amplitudes, zero on actions/phase; the critic is clean.
-    from rpgkit.train.observations import ObsConfig
+    from rpgkit.tracking.observations import ObsConfig
 
     noisy = ActorObsBuilder(robot, 4, ObsConfig(noise_scale=1.0), generator=torch.Generator().manual_seed(3))
     clean = ActorObsBuilder(robot, 4)
@@ -153,7 +153,7 @@ def test_outside_builder_reproduces_the_env_observation():
     from _train_helpers import tiny_cfg, two_skill_lib
 
     from rpgkit.sim import DomainRandConfig
-    from rpgkit.train import ActorObsBuilder, ObsConfig, reference_frames
+    from rpgkit.tracking import ActorObsBuilder, ObsConfig, reference_frames
     from rpgkit.train.env import TrackingEnv
 
     lib = two_skill_lib()

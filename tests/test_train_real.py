@@ -8,7 +8,7 @@ import pytest
 import yaml
 from _train_helpers import tiny_cfg
 
-from rpgkit.train import load_experts
+from rpgkit.policy import load_experts
 from rpgkit.train.runner import train_experts
 
 REPO = Path(__file__).resolve().parents[1]

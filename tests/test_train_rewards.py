@@ -7,8 +7,8 @@ import math
 import pytest
 import torch
 
+from rpgkit.tracking.rotations import yaw_quat
 from rpgkit.train import rewards as R
-from rpgkit.train.rotations import yaw_quat
 
 
 def test_tracking_errors_are_mean_squared():

@@ -8,9 +8,9 @@ import pytest
 import torch
 from _train_helpers import tiny_cfg, two_skill_lib
 
+from rpgkit.tracking.frames import align_motion_state
+from rpgkit.tracking.rotations import yaw_of
 from rpgkit.train.env import TrackingEnv
-from rpgkit.train.rotations import yaw_of
-from rpgkit.train.rpg import align_motion_state
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_grounding_puts_the_support_foot_on_the_floor():
     from _train_helpers import SAMPLE
 
     from rpgkit.motionlib import load_motion
-    from rpgkit.train.motions import STANDING_ANKLE_HEIGHT, ground_offset, grounded
+    from rpgkit.motionlib.ground import STANDING_ANKLE_HEIGHT, ground_offset, grounded
 
     m = load_motion(SAMPLE).with_bodies()
     lifted = replace(m, root_pos=m.root_pos + [0, 0, 0.07], body_pos_w=m.body_pos_w + [0, 0, 0.07])

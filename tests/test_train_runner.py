@@ -9,7 +9,7 @@ import torch
 from _train_helpers import SAMPLE, tiny_cfg, two_skill_lib
 from tensordict import TensorDict
 
-from rpgkit.train import load_expert, load_experts
+from rpgkit.policy import load_expert, load_experts
 from rpgkit.train.env import TrackingEnv
 from rpgkit.train.runner import MultiExpertRunner, train_experts
 

@@ -97,7 +97,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Export a gated policy or one expert to ONNX with its metadata (joints, gains, pose, obs layout)."""
         with user_errors():
-            from rpgkit.deploy.export_policy import export_run
+            from rpgkit.deploy.export import export_run
 
             path, meta, err = export_run(run_dir, out, skill=skill, check=check)
             typer.echo(

@@ -42,7 +42,7 @@ def register(app: typer.Typer) -> None:
             from rich.console import Console
             from rich.progress import Progress
 
-            from rpgkit.deploy import run_eval
+            from rpgkit.eval import run_eval
 
             console = Console(width=max(Console().width, 120))
             with Progress(console=console, transient=True) as bar:

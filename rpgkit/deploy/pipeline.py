@@ -25,11 +25,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from rpgkit.deploy.commands import CommandSource, ControlCommand
-from rpgkit.deploy.policy import ControlSpec, Policy, PolicyInput
-from rpgkit.deploy.reference import ReferenceClip
 from rpgkit.errors import RpgkitError, UnknownNameError
+from rpgkit.policy.interface import ControlSpec, Policy, PolicyInput
+from rpgkit.policy.loader import load_policy
+from rpgkit.robot import load_robot
+from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 
 class Mode(enum.Enum):
@@ -80,14 +83,9 @@ class SkillLibrary:
     def from_manifest(cls, path: str | os.PathLike, robot=None) -> SkillLibrary:
         """Skills from a YAML manifest ``{skills: [{name, motion, policy}, ...]}``.
 
-        ``policy`` is any spec :func:`rpgkit.deploy.policy.load_policy` accepts (``asap:PATH``,
+        ``policy`` is any spec :func:`rpgkit.policy.interface.load_policy` accepts (``asap:PATH``,
         ``PATH.onnx``, ``PATH.pt``); relative paths are resolved against the manifest's folder.
         """
-        import yaml
-
-        from rpgkit.deploy.policy import load_policy
-        from rpgkit.deploy.reference import load_reference
-
         path = Path(path)
         if not path.is_file():
             raise RpgkitError(f"{path}: skill manifest not found")
@@ -423,8 +421,6 @@ class MujocoSession:
         import copy
 
         import mujoco
-
-        from rpgkit.robot import load_robot
 
         self.config = config
         self.robot = load_robot(config.variant, actuator="motor", sim_dt=config.sim_dt)

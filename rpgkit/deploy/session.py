@@ -5,26 +5,28 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from rpgkit.deploy.pipeline import SessionReport, SkillEntry, SkillLibrary
+from rpgkit.deploy import commands as C
+from rpgkit.deploy.bridge import BridgeMode
+from rpgkit.deploy.pipeline import RobotMeasurement, SessionReport, SkillEntry, SkillLibrary
 from rpgkit.errors import RpgkitError
+from rpgkit.policy.checkpoint import folder_checkpoint
+from rpgkit.policy.locomotion import load_locomotion
+from rpgkit.policy.tracking_policy import load_tracking_policy
+from rpgkit.tracking.reference import ReferenceClip
 
 
 def load_skill_library(spec: str | os.PathLike, motions: str | os.PathLike | None = None) -> SkillLibrary:
     """Skills from a gated bundle / gating run folder (one policy, ``c_t`` per skill), an expert run
     folder (one expert per skill; ``motions`` or the run's stored ``motions``) or a YAML manifest
     ``{skills: [{name, motion, policy}]}``."""
-    from rpgkit.deploy.reference import ReferenceClip
-    from rpgkit.train.gating_policy import load_tracking_policy
-
     path = Path(spec)
     if path.suffix in (".yaml", ".yml") and path.is_file():
         return SkillLibrary.from_manifest(path)
-    from rpgkit.train.checkpoint import folder_checkpoint
-
     if path.is_dir() and (path / "experts").is_dir() and folder_checkpoint(path / "gating") is None:
         experts = sorted(p for p in (path / "experts").iterdir() if folder_checkpoint(p) is not None)
         if not experts:
@@ -67,8 +69,6 @@ class StandLocomotion:
         del lin_vel, yaw_rate  # standing only
 
     def act(self, inp):
-        from dataclasses import replace
-
         out = self.policy.act(replace(inp, time=self._t % self._period, skill=0))
         self._t += self.control.control_dt
         return out
@@ -77,9 +77,6 @@ class StandLocomotion:
 def load_locomotion_slot(spec: str, robot=None):
     """``stand`` (the shipped rpgkit stand policy), an rpgkit stand-expert checkpoint, an rpgkit locomotion
     ONNX, or ASAP's ``dec_loco`` ONNX."""
-    from rpgkit.deploy.locomotion import load_locomotion
-    from rpgkit.train.gating_policy import load_tracking_policy
-
     repo = Path(__file__).resolve().parents[2]
     if spec == "stand":
         ck = repo / "datasets" / "policies" / "stand.pt"
@@ -97,8 +94,6 @@ def load_locomotion_slot(spec: str, robot=None):
 
 
 def command_source(script: str | None, keyboard: bool, gamepad: str | None, skills: tuple[str, ...]):
-    from rpgkit.deploy import commands as C
-
     chosen = [x for x in (script, keyboard or None, gamepad) if x]
     if len(chosen) != 1:
         raise RpgkitError("choose exactly one command source: --script FILE, --keyboard or --gamepad [DEVICE]")
@@ -174,9 +169,6 @@ def run_robot(
     (damping). Returns counts of the bridge modes seen.
     """
     import time
-
-    from rpgkit.deploy.bridge import BridgeMode
-    from rpgkit.deploy.pipeline import RobotMeasurement
 
     clock = clock or time.monotonic
     sleep = sleep or time.sleep

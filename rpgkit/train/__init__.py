@@ -1,21 +1,7 @@
-"""Expert training with RPG randomization: the tracking env, observation/reward terms, the multi-expert
-PPO runner and expert checkpoints (``load_expert``)."""
+"""Expert and gating training with RPG randomization: the tracking env, reward terms, configs and the
+PPO runners. Checkpoint formats and networks live in ``rpgkit.policy``, observation terms in
+``rpgkit.tracking``."""
 
-from rpgkit.train.checkpoint import ExpertPolicy, load_expert, load_experts
 from rpgkit.train.config import EnvConfig, PPOConfig, RPGConfig, TrainConfig
-from rpgkit.train.observations import ActorObsBuilder, CriticObsBuilder, ObsConfig, RobotState, reference_frames
 
-__all__ = [
-    "ActorObsBuilder",
-    "CriticObsBuilder",
-    "EnvConfig",
-    "ExpertPolicy",
-    "ObsConfig",
-    "PPOConfig",
-    "RPGConfig",
-    "RobotState",
-    "TrainConfig",
-    "load_expert",
-    "load_experts",
-    "reference_frames",
-]
+__all__ = ["EnvConfig", "PPOConfig", "RPGConfig", "TrainConfig"]

@@ -20,7 +20,7 @@ import yaml
 
 from rpgkit.errors import RpgkitError
 from rpgkit.sim.randomization import DomainRandConfig
-from rpgkit.train.observations import ObsConfig
+from rpgkit.tracking.observations import ObsConfig
 from rpgkit.train.rewards import RewardConfig
 from rpgkit.train.sampling import StartSamplingConfig
 
@@ -74,7 +74,7 @@ class EnvConfig:
         reset_joint_noise: uniform noise on the joint angles of a reset world [rad] (reset perturbation).
         reset_root_vel_noise: uniform noise on the root's linear velocity of a reset world [m/s].
         ground_reference: shift each clip vertically so its supporting foot stands on the floor of the
-            simulated G1 (``rpgkit.train.motions``; done by ``train_experts``).
+            simulated G1 (``rpgkit.motionlib.ground``; done by ``train_experts``).
     """
 
     gains: str = "pbhc"

@@ -30,17 +30,12 @@ from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import schedulers
 from rpgkit.robot import load_robot
 from rpgkit.sim import MujocoCpuSim
+from rpgkit.tracking.frames import anchor_offsets, reference_frames
+from rpgkit.tracking.observations import ActorObsBuilder, CriticObsBuilder, RobotState, projected_gravity
+from rpgkit.tracking.rotations import quat_rotate_inverse
 from rpgkit.train import rewards as R
 from rpgkit.train.config import TrainConfig
-from rpgkit.train.observations import (
-    ActorObsBuilder,
-    CriticObsBuilder,
-    RobotState,
-    projected_gravity,
-    reference_frames,
-)
-from rpgkit.train.rotations import quat_rotate_inverse
-from rpgkit.train.rpg import anchor_offsets, rpg_episode_steps, skill_durations
+from rpgkit.train.rpg import rpg_episode_steps, skill_durations
 from rpgkit.train.sampling import StartSampler
 
 # Every reward term the env computes (the keys ``RewardConfig.weights`` may use).

@@ -37,7 +37,7 @@ import yaml
 from torch import nn
 
 from rpgkit.errors import RpgkitError
-from rpgkit.train.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
+from rpgkit.policy.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
 from rpgkit.train.run_log import RunLog
 
 # The paper's reward table, column w^g, in the env's term names. feet_air_time keeps the env's
@@ -422,7 +422,7 @@ class GatingRunner:
 
     # ------------------------------------------------------------------ logs and checkpoints
     def _open_logs(self) -> None:
-        from rpgkit.train.checkpoint import git_revision
+        from rpgkit.policy.checkpoint import git_revision
 
         self._log.write_config(
             {
@@ -485,7 +485,7 @@ class GatingRunner:
 
 
 def _mix(expert_actions, w, pol: GatedPolicy):
-    from rpgkit.train.gating import mix_expert_actions
+    from rpgkit.policy.gating import mix_expert_actions
 
     return mix_expert_actions(expert_actions, w, pol.upper_ids, pol.lower_ids)
 
@@ -534,7 +534,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     motions' order), a fresh :class:`GatedPolicy` (uniform gate), and where the clips came from
     (``motions``, else the expert run's stored ``motions``)."""
     from rpgkit.motionlib import MotionLib
-    from rpgkit.train.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
+    from rpgkit.policy.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
     from rpgkit.train.config import TrainConfig
     from rpgkit.train.env import TrackingEnv
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import torch
 
 from rpgkit.robot import g1
-from rpgkit.train.rotations import quat_angle, quat_conj, quat_mul
+from rpgkit.tracking.rotations import quat_angle, quat_conj, quat_mul
 
 # Names of the 27 tracked points grouped as the reward needs them (arms + hands + head; feet).
 UPPER_BODY_POINTS = g1.UPPER_BODY_POINTS

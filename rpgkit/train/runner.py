@@ -26,7 +26,7 @@ from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
-from rpgkit.train.checkpoint import atomic_torch_save, build_actor, git_revision, write_policy_file
+from rpgkit.policy.checkpoint import atomic_torch_save, build_actor, git_revision, write_policy_file
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
@@ -374,7 +374,7 @@ class MultiExpertRunner:
         observation layout, gains and MLP widths; the action noise is replaced by ``ppo.init_noise_std``
         and the critics keep their fresh initialization.
         """
-        from rpgkit.train.checkpoint import folder_checkpoint, load_expert_checkpoint
+        from rpgkit.policy.checkpoint import folder_checkpoint, load_expert_checkpoint
 
         path = Path(path)
         if (path / "experts").is_dir():
@@ -463,7 +463,7 @@ def train_experts(
     torch.set_num_threads(cfg.torch_threads)
     lib = MotionLib.load(motions, robot=cfg.robot, device=cfg.device)
     if cfg.env.ground_reference:
-        from rpgkit.train.motions import grounded_library
+        from rpgkit.motionlib.ground import grounded_library
 
         lib = grounded_library(lib)
     env = TrackingEnv(lib, cfg)

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rpgkit.deploy.policy import ControlSpec, PolicyInput, PolicyOutput
 from rpgkit.errors import RpgkitError
+from rpgkit.policy.interface import ControlSpec, PolicyInput, PolicyOutput
 from rpgkit.robot import load_robot
 
 # Per-step terms in HumanoidVerse's sorted order with their sizes (23-DOF) and scales.

@@ -1,14 +1,18 @@
-"""rpgkit's own policies (expert checkpoints, gated bundles, their ONNX exports) for the evaluator.
+"""``load_policy``: the one entry point from a policy spec (command line, manifest) to a runnable policy.
 
-All of them run through ``rpgkit.train.gating_policy.TrackingPolicy``, which builds the exact 715-value
-training observation (``ActorObsBuilder`` + ``reference_frames``) and re-anchors a clip under the robot
-when a skill starts, as the training env does at an RPG transition. What differs is where the network
-and the reference clips come from:
+``load_policy(spec)`` turns a string into a :class:`~rpgkit.policy.interface.Policy`:
 
-- a ``.pt`` expert / gated bundle: ``rpgkit.train``'s loader (bundles carry their clips; experts take
-  them from their run's ``config.yaml``, else from the clips of this evaluation);
-- an ``.onnx`` with rpgkit metadata (``rpgkit.deploy.export``): the network runs in onnxruntime and
-  the clips are this evaluation's (matched to the metadata's skills by name).
+- ``asap:PATH`` or an ``.onnx`` without rpgkit metadata: an ASAP/HumanoidVerse tracking expert
+  (380-value actor observation, :mod:`rpgkit.policy.asap`);
+- a ``.pt`` rpgkit expert checkpoint / gated bundle (file or folder), or an ``.onnx`` with rpgkit
+  metadata (:mod:`rpgkit.policy.onnx`): a :class:`~rpgkit.policy.tracking_policy.TrackingPolicy`
+  (the 715-value training observation, clips re-anchored under the robot at each skill start);
+- ``zero``: action 0, i.e. hold the default pose with the training gains (falls without balance);
+- ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance).
+
+Where the reference clips come from differs: a gated bundle carries its clips; an expert takes them
+from its run's ``config.yaml``, else from the evaluation's clips; an ONNX export always uses the
+evaluation's clips (matched to the metadata's skills by name).
 """
 
 from __future__ import annotations
@@ -17,8 +21,50 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from rpgkit.errors import RpgkitError
+from rpgkit.policy.asap import AsapTrackingPolicy
+from rpgkit.policy.checkpoint import folder_checkpoint, load_expert_checkpoint
+from rpgkit.policy.interface import Policy, ReferenceHoldPolicy, ZeroActionPolicy
+from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata, read_onnx_props
+from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy
+from rpgkit.robot import Robot, load_robot
+from rpgkit.tracking.observations import actor_layout
+
+BUILTIN_POLICIES = ("zero", "hold")
+
+
+def load_policy(spec: str, robot: Robot | None = None, motions: list | None = None) -> Policy:
+    """A policy from a spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt`` (or a run folder), ``zero`` or ``hold``.
+
+    ``motions`` are the evaluation's reference clips (``RobotMotion`` with ``skill`` names) for rpgkit
+    policies that do not carry their own (ONNX exports, experts outside their run folder).
+    """
+    robot = robot if robot is not None else load_robot("g1_23dof")
+    if spec == "zero":
+        return ZeroActionPolicy(robot)
+    if spec == "hold":
+        return ReferenceHoldPolicy(robot)
+    force_asap = spec.startswith("asap:")
+    path = Path(spec.removeprefix("asap:"))
+    if path.is_dir() and not force_asap and (folder_checkpoint(path) or folder_checkpoint(path / "gating")):
+        return load_rpgkit_checkpoint(path, motions)
+    if not path.is_file():
+        raise RpgkitError(
+            f"policy {spec!r}: file {path} not found; expected asap:PATH, PATH.onnx, PATH.pt or one of "
+            f"{list(BUILTIN_POLICIES)}"
+        )
+    if path.suffix == ".onnx":
+        meta = {} if force_asap else read_onnx_props(path)
+        if force_asap or not any(k.startswith("rpgkit") for k in meta):
+            return AsapTrackingPolicy(path)
+        return load_rpgkit_onnx(path, motions)
+    if force_asap:
+        raise RpgkitError(f"policy {spec!r}: asap: expects an .onnx file, got {path.suffix!r}")
+    if path.suffix in (".pt", ".pth"):
+        return load_rpgkit_checkpoint(path, motions)
+    raise RpgkitError(f"policy {spec!r}: unsupported file type {path.suffix!r}; expected .onnx or .pt")
 
 
 def _relabel(motions, skill: str):
@@ -42,17 +88,12 @@ def load_rpgkit_checkpoint(path: str | Path, motions=None):
             whose run folder does not say which clip it was trained on. With exactly one clip it is
             used whatever its name; with several, the clip named like the expert's skill.
     """
-    from rpgkit.train.checkpoint import load_expert_checkpoint
-    from rpgkit.train.gating_policy import load_tracking_policy
-
     path = Path(path)
     try:
         return load_tracking_policy(path)
     except RpgkitError as exc:
         if "reference motion" not in str(exc) or not motions:
             raise
-    from rpgkit.train.checkpoint import folder_checkpoint
-
     f = (folder_checkpoint(path) or path / "latest.pt") if path.is_dir() else path
     skill = str(load_expert_checkpoint(f)["skill"])
     chosen = _relabel(motions, skill) if len(motions) == 1 else _pick_motions(motions, (skill,), str(path))
@@ -66,8 +107,6 @@ class _OnnxNet:
         self.runner, self.gated = runner, gated
 
     def __call__(self, obs):
-        import torch
-
         outs = [torch.from_numpy(np.asarray(o, dtype=np.float32)) for o in self.runner.run(obs.numpy())]
         return (outs[0], outs[1]) if self.gated else outs[0]
 
@@ -78,10 +117,6 @@ def load_rpgkit_onnx(path: str | Path, motions=None):
     The file carries gains, default pose, action scale, control period, observation layout and (for a
     gate) the skill order; the reference clips are the evaluation's ``motions``.
     """
-    from rpgkit.deploy.export import OnnxPolicy, read_onnx_metadata
-    from rpgkit.train.gating_policy import TrackingPolicy
-    from rpgkit.train.observations import actor_layout
-
     path = Path(path)
     meta = read_onnx_metadata(path)
     if meta.kind not in ("expert", "gated"):

@@ -1,6 +1,6 @@
 """rpgkit experts and gated bundles as runnable policies outside training (sim2sim, pipeline, export).
 
-:class:`TrackingPolicy` implements the evaluator's policy interface (``rpgkit.deploy.policy``:
+:class:`TrackingPolicy` implements the evaluator's policy interface (``rpgkit.policy.interface``:
 ``act(PolicyInput) -> PolicyOutput``, ``control``, ``reset``) for
 
 - one expert checkpoint (``experts/<skill>/latest.pt``): it tracks its own skill's clip;
@@ -20,13 +20,23 @@ restarts on :meth:`TrackingPolicy.reset`.
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from torch import nn
 
 from rpgkit.errors import RpgkitError
+from rpgkit.motionlib import MotionLib
+from rpgkit.policy.checkpoint import ExpertPolicy, folder_checkpoint, load_expert_checkpoint
+from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, load_gated_bundle, motion_from_record
+from rpgkit.policy.interface import ControlSpec, PolicyOutput
+from rpgkit.robot import load_robot
+from rpgkit.tracking.frames import anchor_offsets, reference_frames
+from rpgkit.tracking.observations import ActorObsBuilder, RobotState
+from rpgkit.tracking.rotations import quat_rotate
 
 
 class _ExportableExpert(nn.Module):
@@ -64,8 +74,6 @@ class _ExportableGated(nn.Module):
 
 def exportable(policy) -> tuple[nn.Module, tuple[str, ...]]:
     """A tensor-only module for ONNX export and its output names."""
-    from rpgkit.train.gating import GatedPolicy
-
     if isinstance(policy, GatedPolicy):
         return _ExportableGated(policy).eval(), ("actions", "gate_weights")
     return _ExportableExpert(policy).eval(), ("actions",)
@@ -88,11 +96,6 @@ class TrackingPolicy:
         name: str,
         control_dt: float = 0.02,
     ) -> None:
-        from rpgkit.deploy.policy import ControlSpec
-        from rpgkit.motionlib import MotionLib
-        from rpgkit.robot import load_robot
-        from rpgkit.train.observations import ActorObsBuilder
-
         self.net, self.gated, self.name, self.skills = net, gated, name, tuple(skills)
         self.robot = load_robot(robot_variant)
         self.control = ControlSpec(
@@ -129,9 +132,6 @@ class TrackingPolicy:
         self._shift = torch.zeros(1, 2)
 
     def _state(self, inp):
-        from rpgkit.train.observations import RobotState
-        from rpgkit.train.rotations import quat_rotate
-
         f = lambda x: torch.as_tensor(np.asarray(x, dtype=np.float32))[None]  # noqa: E731
         quat = f(inp.root_quat)
         return RobotState(
@@ -146,9 +146,6 @@ class TrackingPolicy:
 
     def observation(self, inp) -> tuple[torch.Tensor, int]:
         """``(obs (1, 715 [+ N]), skill index)`` for ``inp``; advances the observation history."""
-        from rpgkit.train.observations import reference_frames
-        from rpgkit.train.rpg import anchor_offsets
-
         k = int(inp.skill) if self.gated else 0
         if not 0 <= k < self.num_skills:
             raise RpgkitError(f"policy {self.name!r}: skill index {k} out of range; skills: {list(self.skills)}")
@@ -170,8 +167,6 @@ class TrackingPolicy:
         return obs, k
 
     def act(self, inp):
-        from rpgkit.deploy.policy import PolicyOutput
-
         obs, _ = self.observation(inp)
         with torch.no_grad():
             out = self.net(obs)
@@ -182,8 +177,6 @@ class TrackingPolicy:
 
 def _with_default(robot, default_joint_pos):
     """``robot`` with another default pose (the obs builder reads only joint count and default pose)."""
-    from dataclasses import replace
-
     return replace(robot, default_joint_pos=np.asarray(default_joint_pos, dtype=np.float64), _cache={})
 
 
@@ -193,15 +186,9 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
     Expert checkpoints do not store their clip: pass ``motions`` (manifest/folder/file or RobotMotion
     list) or keep the expert run's ``config.yaml`` with a ``motions`` entry next to ``experts/``.
     """
-    import yaml
-
-    from rpgkit.train.gating import BUNDLE_KIND, load_gated_bundle, motion_from_record
-
     path = Path(path)
     f = path
     if path.is_dir():
-        from rpgkit.train.checkpoint import folder_checkpoint
-
         f = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "latest.pt"
     if not f.is_file():
         raise RpgkitError(
@@ -224,9 +211,6 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
             True,
             f"gated({','.join(policy.skills)})",
         )
-    from rpgkit.motionlib import MotionLib
-    from rpgkit.train.checkpoint import ExpertPolicy, load_expert_checkpoint
-
     ck = load_expert_checkpoint(f)
     expert = ExpertPolicy(ck)
     if motions is None:
@@ -254,8 +238,3 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
         False,
         expert.skill,
     )
-
-
-def load_policy_for_eval(path: str | os.PathLike):
-    """The hook ``rpgkit.deploy.policy.load_policy`` calls for ``.pt`` files."""
-    return load_tracking_policy(path)

@@ -4,7 +4,7 @@ Every term is a small pure function over batched torch tensors. The builders sta
 documented order and keep the 4-step history, so code outside the training env (the sim2sim
 evaluator, deploy) can build the *identical* vector from its own loop:
 
-    from rpgkit.train.observations import ActorObsBuilder, RobotState, reference_frames
+    from rpgkit.tracking import ActorObsBuilder, RobotState, reference_frames
     builder = ActorObsBuilder(robot, num_envs=1)              # noise off unless noise_scale > 0
     ref, future = reference_frames(lib, motion_ids, t)        # t: (1,) reference time the robot is at
     builder.reset(torch.tensor([0]), state, ref.phase)        # fills the history with the first frame
@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import torch
 
 from rpgkit.robot import Robot
-from rpgkit.train.rotations import quat_rotate_inverse, rotate_yaw, yaw_of
+from rpgkit.tracking.rotations import quat_rotate_inverse, rotate_yaw, yaw_of
 
 HISTORY_STEPS = 4
 NUM_FUTURE = 2
@@ -80,41 +80,6 @@ class RobotState:
     body_quat: torch.Tensor | None = None
     body_lin_vel: torch.Tensor | None = None
     body_ang_vel: torch.Tensor | None = None
-
-
-def reference_frames(
-    lib,
-    motion_ids: torch.Tensor,
-    robot_time: torch.Tensor,
-    dt: float = 0.02,
-    yaw: torch.Tensor | None = None,
-    shift_xy: torch.Tensor | None = None,
-):
-    """``(ref, future)`` exactly as the training env feeds them to the observation builders.
-
-    Args:
-        lib: a ``rpgkit.motionlib.MotionLib``.
-        motion_ids: (N,) clip of each env.
-        robot_time: (N,) reference time [s] the robot is at now (0 right after the clip starts).
-        dt: control period [s].
-        yaw, shift_xy: optional per-env re-anchoring of the clip (RPG transitions); None = as recorded.
-
-    Returns:
-        ``ref`` = the frame at ``robot_time + dt`` (the target of this control step) and ``future`` =
-        frames at ``+2 dt`` and ``+3 dt`` (K axis); positions mapped by ``Rz(yaw) p + shift``. The phase
-        to pass to the builder is ``ref.phase``.
-    """
-    from rpgkit.train.rpg import align_motion_state
-
-    target = robot_time + dt
-    ref = lib.query(motion_ids, target)
-    fut = lib.query_future(motion_ids, target, steps=(1, 2), dt=dt)
-    if yaw is None and shift_xy is None:
-        return ref, fut
-    N = motion_ids.shape[0]
-    yaw = yaw if yaw is not None else torch.zeros(N, device=target.device)
-    shift_xy = shift_xy if shift_xy is not None else torch.zeros(N, 2, device=target.device)
-    return align_motion_state(ref, yaw, shift_xy), align_motion_state(fut, yaw, shift_xy)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Tables I-III of the RPG paper from an evaluation result, as rich tables (terminal) and Markdown.
 
-The input is the JSON layout of :meth:`rpgkit.deploy.evaluate.Evaluation.to_json`:
+The input is the JSON layout of :meth:`rpgkit.eval.evaluate.Evaluation.to_json`:
 ``tracking {method: {skill: {E_mpjpe, ..., success}}}``, ``success {method: {a: {b: rate}}}``,
 ``smoothness {method: {a: {b: E_maccj}}}``. As in the paper, the best method of each group is bold
 (lowest error / E_maccj, highest success rate).
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from rich.table import Table
 
-from rpgkit.deploy.metrics import TRACKING_KEYS, UNITS
+from rpgkit.eval.metrics import TRACKING_KEYS, UNITS
 
 TABLE_NAMES = ("tracking", "success", "smoothness")
 _TITLES = {

@@ -16,8 +16,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from rpgkit.errors import MotionFormatError
-from rpgkit.motionlib import RobotMotion, reorder_joints
+from rpgkit.motionlib import RobotMotion, import_motion, reorder_joints
 from rpgkit.robot import Robot, load_robot
+from rpgkit.robot.kinematics import forward_kinematics
 
 
 @dataclass(frozen=True)
@@ -54,36 +55,11 @@ def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]
 
 
-# Ankle-roll link height [m] of rpgkit's G1 standing on the floor (``rpgkit.train.motions``' constant;
-# kept here so evaluating ONNX policies does not import torch; tests check the two agree).
-STANDING_ANKLE_HEIGHT = 0.039
-
-
-def grounded_motion(motion: RobotMotion, percentile: float = 25.0) -> RobotMotion:
-    """``motion`` shifted vertically so its supporting foot stands on rpgkit's floor.
-
-    ``rpgkit train``'s rule: the lower ankle of each frame, its lower quartile over the clip, is put at
-    the ankle height of the G1 standing on flat ground. The offset [m] is stored in ``meta``.
-    """
-    from dataclasses import replace
-
-    from rpgkit.robot import g1
-
-    m = motion if motion.body_pos_w is not None else motion.with_bodies()
-    feet = [list(m.body_names).index(n) for n in g1.FEET_BODY_NAMES]
-    dz = STANDING_ANKLE_HEIGHT - float(np.percentile(m.body_pos_w[:, feet, 2].min(axis=1), percentile))
-    shift = np.array([0.0, 0.0, dz])
-    return replace(m, root_pos=m.root_pos + shift, body_pos_w=m.body_pos_w + shift,
-                   meta={**m.meta, "ground_offset_m": dz})
-
-
 def load_reference(path: str | Path) -> RobotMotion:
     """Read a robot motion file of any format ``rpgkit.motionlib.import_motion`` supports (quaternions wxyz)."""
     path = Path(path)
     if not path.is_file():
         raise MotionFormatError(path, None, "file not found")
-    from rpgkit.motionlib import import_motion
-
     return import_motion(path)
 
 
@@ -107,8 +83,6 @@ class ReferenceClip:
         rel = (rot[1:] * rot[:-1].inv()).as_rotvec() / dt
         self.root_ang_vel_w = np.concatenate([rel[:1], 0.5 * (rel[1:] + rel[:-1]), rel[-1:]], axis=0)
         self._slerp = Slerp(np.arange(self.num_frames) * dt, rot)
-        from rpgkit.robot.kinematics import forward_kinematics
-
         self.body_pos_w, _ = forward_kinematics(self.robot, self.root_pos, self.root_quat, self.joint_pos)
 
     @property

@@ -105,7 +105,7 @@ def body_position_error(x: np.ndarray, x_ref: np.ndarray, root_relative: bool = 
 
 
 def tracking_metrics(rollout) -> dict[str, float]:
-    """The six Table I metrics plus ``success`` for one rollout (:class:`~rpgkit.deploy.sim2sim.Rollout`)."""
+    """The six Table I metrics plus ``success`` for one rollout (:class:`~rpgkit.eval.sim2sim.Rollout`)."""
     a = rollout.arrays
     q, qr = a["joint_pos"], a["ref_joint_pos"]
     p, pr = a["root_pos"], a["ref_root_pos"]

@@ -15,12 +15,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from rpgkit.deploy import metrics
-from rpgkit.deploy.policy import Policy, PolicyInput, PolicyOutput, SwitchingPolicy, load_policy
-from rpgkit.deploy.reference import ReferenceClip, load_reference
-from rpgkit.deploy.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.errors import RpgkitError
+from rpgkit.eval import metrics
+from rpgkit.eval import tables as tables_mod
+from rpgkit.eval.plots import plot_gating, plot_tracking
+from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.eval.tables import atomic_write_text
+from rpgkit.eval.video import RolloutVideo
+from rpgkit.motionlib.ground import grounded
+from rpgkit.policy.interface import Policy, PolicyInput, PolicyOutput, SwitchingPolicy
+from rpgkit.policy.loader import load_policy
+from rpgkit.robot import g1
+from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 MOTION_SUFFIXES = (".npz", ".pkl", ".csv")
 MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
@@ -62,8 +70,6 @@ def load_skills(spec: str | Path) -> list[Skill]:
         return [Skill(skill_name_from_path(path), path)]
     if path.suffix not in MANIFEST_SUFFIXES:
         raise RpgkitError(f"{path}: unsupported --motions file; expected {MOTION_SUFFIXES + MANIFEST_SUFFIXES}")
-    import yaml
-
     try:
         doc = yaml.safe_load(path.read_text())  # JSON is YAML
     except yaml.YAMLError as exc:
@@ -191,8 +197,6 @@ class Evaluation:
         return out
 
     def save_json(self, path: str | Path) -> Path:
-        from rpgkit.deploy.tables import atomic_write_text
-
         return atomic_write_text(path, json.dumps(_finite(self.to_json()), indent=2) + "\n")
 
 
@@ -208,12 +212,11 @@ def _finite(x):
 
 def load_skill_motions(skills: list[Skill], ground: bool = True) -> list:
     """The skills' clips, named after the skills, grounded on the floor when ``ground``."""
-    from rpgkit.deploy.reference import grounded_motion
 
     out = []
     for s in skills:
         m = dataclasses.replace(load_reference(s.path), skill=s.name)
-        out.append(grounded_motion(m) if ground else m)
+        out.append(grounded(m) if ground else m)
     return out
 
 
@@ -249,8 +252,6 @@ class ResultCache:
     def put(self, key: str, value) -> None:
         self.entries[key] = value
         if self.path is not None:
-            from rpgkit.deploy.tables import atomic_write_text
-
             doc = {"fingerprint": self.fingerprint, "entries": self.entries}
             atomic_write_text(self.path, json.dumps(_finite(doc)) + "\n")
 
@@ -377,8 +378,6 @@ def run_eval(
     not None. With ``json_out``, finished rollouts are cached in ``<json_out>.partial.json`` while the run goes;
     ``resume=True`` reuses that cache (same settings only); the cache is removed when the run ends.
     """
-    from rpgkit.deploy import tables as tables_mod
-
     valid = (*tables_mod.TABLE_NAMES, "all")
     if table not in valid:
         raise RpgkitError(f"unknown table {table!r}; valid tables: {list(valid)}")
@@ -402,8 +401,6 @@ def run_eval(
         raise RpgkitError(f"--method names must be unique, got {[m.name for m in parsed]}")
     recorder = None
     if video is not None:
-        from rpgkit.deploy.video import RolloutVideo
-
         recorder = RolloutVideo(video)
     cache_path = Path(json_out).with_suffix(".partial.json") if json_out is not None else None
     if cache_path is not None and not resume:
@@ -434,9 +431,6 @@ def write_plots(ev: Evaluation, folder: str | Path, tracking: bool = True) -> li
     """Joint-tracking plots (each tracking rollout and the first trial of each transition, with the
     switch marked; skipped with ``tracking=False``) and a gating-weight plot for every rollout that
     has gate weights."""
-    from rpgkit.deploy.plots import plot_gating, plot_tracking
-    from rpgkit.robot import g1
-
     folder = Path(folder)
     out = []
     for (method, kind, a, b, _i), r in ev.rollouts.items():

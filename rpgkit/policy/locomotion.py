@@ -1,6 +1,6 @@
 """The locomotion slot of the control pipeline: velocity-command policies.
 
-A locomotion policy is a :class:`rpgkit.deploy.policy.Policy` (``act(PolicyInput) -> PolicyOutput``,
+A locomotion policy is a :class:`rpgkit.policy.interface.Policy` (``act(PolicyInput) -> PolicyOutput``,
 ``control``, ``reset``) that also takes a velocity command through ``set_command(lin_vel, yaw_rate)``.
 Two are provided:
 
@@ -28,8 +28,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from rpgkit.deploy.policy import ControlSpec, PolicyInput, PolicyOutput
 from rpgkit.errors import RpgkitError
+from rpgkit.policy.interface import ControlSpec, PolicyInput, PolicyOutput
+from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata
 from rpgkit.robot import Robot, load_robot
 
 
@@ -193,8 +194,6 @@ class OnnxLocomotionPolicy:
     TERMS = ("root_ang_vel", "projected_gravity", "joint_pos", "joint_vel", "actions", "command")
 
     def __init__(self, path: str | os.PathLike) -> None:
-        from rpgkit.deploy.export import OnnxPolicy
-
         self.net = OnnxPolicy(path)
         meta = self.net.metadata
         if meta.kind != "locomotion":
@@ -254,8 +253,6 @@ def load_locomotion(spec: str, robot: Robot | None = None):
         raise RpgkitError(
             f"locomotion policy {spec!r}: file not found; expected PATH.onnx or one of {list(LOCOMOTION_BUILTINS)}"
         )
-    from rpgkit.deploy.export import read_onnx_metadata
-
     try:
         read_onnx_metadata(path)
     except RpgkitError:

@@ -30,6 +30,9 @@ import torch
 from torch import nn
 
 from rpgkit.errors import RpgkitError
+from rpgkit.motionlib import RobotMotion
+from rpgkit.policy.checkpoint import ExpertPolicy, atomic_torch_save, folder_checkpoint, git_revision
+from rpgkit.robot import load_robot
 
 BUNDLE_KIND = "rpgkit_gated_policy"
 BUNDLE_VERSION = 1
@@ -150,8 +153,6 @@ class GatedPolicy(nn.Module):
         self.robot: str = e0.robot
         self.obs_layout = e0.obs_layout
         self.action_scale = float(e0.action_scale)
-        from rpgkit.robot import load_robot
-
         r = load_robot(self.robot)
         if tuple(r.joint_names) != self.joint_names:
             raise RpgkitError(f"experts' joint order differs from rpgkit's {self.robot} order")
@@ -208,8 +209,6 @@ def motion_record(m) -> dict:
 
 
 def motion_from_record(rec: dict):
-    from rpgkit.motionlib import RobotMotion
-
     return RobotMotion(
         fps=rec["fps"],
         robot=rec["robot"],
@@ -230,8 +229,6 @@ def save_gated_bundle(
     extra: dict | None = None,
 ) -> Path:
     """Write gate + experts (their full checkpoints) + the skills' motions to ``path`` atomically."""
-    from rpgkit.train.checkpoint import atomic_torch_save, git_revision
-
     path = Path(path)
     first = expert_checkpoints[0]
     bundle = {
@@ -260,8 +257,6 @@ def save_gated_bundle(
 def read_bundle(path: str | os.PathLike) -> dict:
     path = Path(path)
     if path.is_dir():
-        from rpgkit.train.checkpoint import folder_checkpoint
-
         path = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "gating" / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"gated policy bundle {path} not found")
@@ -278,8 +273,6 @@ def read_bundle(path: str | os.PathLike) -> dict:
 
 def load_gated_bundle(path: str | os.PathLike) -> tuple[GatedPolicy, dict]:
     """``(GatedPolicy, bundle dict)`` from a bundle file (or a gating run folder)."""
-    from rpgkit.train.checkpoint import ExpertPolicy
-
     d = read_bundle(path)
     experts = [ExpertPolicy(ck) for ck in d["experts"]]
     gate = GatingNetwork(d["gate_in_dim"], len(experts), d["gate_hidden_dims"])

@@ -1,33 +1,22 @@
-"""The policy interface the sim2sim runner talks to, and the simple policies every evaluation needs.
+"""The policy interface the sim2sim runner and the deploy pipeline talk to, and the simple policies.
 
 The runner never looks inside a policy. Each control step it hands over a :class:`PolicyInput` (the
 robot's measured state, the last action, the commanded skill and that skill's reference state) and
 gets back a :class:`PolicyOutput` (joint position targets, plus gate weights when a gate is inside).
 Each policy builds its own observation from the input and states its own PD gains, default pose and
 action scale in a :class:`ControlSpec`, read from its checkpoint or ONNX metadata.
-
-``load_policy(spec)`` turns a command-line string into a policy:
-
-- ``asap:PATH`` or an ``.onnx`` without rpgkit metadata: an ASAP/HumanoidVerse tracking expert
-  (380-value actor observation, :mod:`rpgkit.deploy.asap`);
-- a ``.pt`` rpgkit expert checkpoint / gated bundle (file or folder), or an ``.onnx`` with rpgkit
-  metadata: :mod:`rpgkit.deploy.rpgkit_policy` (the 715-value training observation, clips re-anchored
-  under the robot at each skill start);
-- ``zero``: action 0, i.e. hold the default pose with the training gains (falls without balance);
-- ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from rpgkit.deploy.reference import ReferenceState
 from rpgkit.errors import RpgkitError
 from rpgkit.robot import Robot, load_robot
+from rpgkit.tracking.reference import ReferenceState
 
 
 @dataclass(frozen=True)
@@ -196,69 +185,3 @@ class SwitchingPolicy:
             self.experts[k].reset()
             self._active, self._segment = k, inp.segment
         return self.experts[k].act(inp)
-
-
-def _onnx_metadata(path: Path) -> dict[str, str]:
-    import onnx
-
-    try:
-        model = onnx.load(str(path), load_external_data=False)
-    except Exception as exc:
-        raise RpgkitError(f"{path}: not a readable ONNX model ({exc.__class__.__name__}: {exc})") from None
-    return {p.key: p.value for p in model.metadata_props}
-
-
-BUILTIN_POLICIES = ("zero", "hold")
-
-
-def load_policy(spec: str, robot: Robot | None = None, motions: list | None = None) -> Policy:
-    """A policy from a command-line spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt``, ``zero`` or ``hold``.
-
-    ``motions`` are the evaluation's reference clips (``RobotMotion`` with ``skill`` names) for rpgkit
-    policies that do not carry their own (ONNX exports, experts outside their run folder).
-    """
-    robot = robot if robot is not None else load_robot("g1_23dof")
-    if spec == "zero":
-        return ZeroActionPolicy(robot)
-    if spec == "hold":
-        return ReferenceHoldPolicy(robot)
-    force_asap = spec.startswith("asap:")
-    path = Path(spec.removeprefix("asap:"))
-    if path.is_dir() and not force_asap:
-        from rpgkit.train.checkpoint import folder_checkpoint
-
-        if folder_checkpoint(path) or folder_checkpoint(path / "gating"):
-            return _load_rpgkit_checkpoint(path, motions)
-    if not path.is_file():
-        raise RpgkitError(
-            f"policy {spec!r}: file {path} not found; expected asap:PATH, PATH.onnx, PATH.pt or one of "
-            f"{list(BUILTIN_POLICIES)}"
-        )
-    if path.suffix == ".onnx":
-        meta = {} if force_asap else _onnx_metadata(path)
-        if force_asap or not any(k.startswith("rpgkit") for k in meta):
-            from rpgkit.deploy.asap import AsapTrackingPolicy
-
-            return AsapTrackingPolicy(path)
-        return _load_rpgkit_onnx(path, motions)
-    if force_asap:
-        raise RpgkitError(f"policy {spec!r}: asap: expects an .onnx file, got {path.suffix!r}")
-    if path.suffix in (".pt", ".pth"):
-        return _load_rpgkit_checkpoint(path, motions)
-    raise RpgkitError(f"policy {spec!r}: unsupported file type {path.suffix!r}; expected .onnx or .pt")
-
-
-def _load_rpgkit_checkpoint(path: Path, motions: list | None) -> Policy:
-    try:
-        from rpgkit.deploy.rpgkit_policy import load_rpgkit_checkpoint
-    except ImportError as exc:
-        raise RpgkitError(f"{path}: rpgkit checkpoints need rpgkit.train ({exc})") from None
-    return load_rpgkit_checkpoint(path, motions)
-
-
-def _load_rpgkit_onnx(path: Path, motions: list | None) -> Policy:
-    try:
-        from rpgkit.deploy.rpgkit_policy import load_rpgkit_onnx
-    except ImportError as exc:
-        raise RpgkitError(f"{path}: rpgkit ONNX policies need rpgkit.train ({exc})") from None
-    return load_rpgkit_onnx(path, motions)

@@ -9,7 +9,7 @@ Optional perturbations: uniform observation noise, a control delay (the new targ
 
 A rollout follows a :class:`Schedule`: skill ``skills[0]`` from t = 0, then each ``(time, skill)``
 switch restarts the reference clock on the new skill's clip; the rollout ends when the last skill's
-clip ends or the robot falls. The policy is seen only through :class:`~rpgkit.deploy.policy.Policy`.
+clip ends or the robot falls. The policy is seen only through :class:`~rpgkit.policy.interface.Policy`.
 """
 
 from __future__ import annotations
@@ -21,10 +21,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rpgkit.deploy.policy import Policy, PolicyInput
-from rpgkit.deploy.reference import ReferenceClip
 from rpgkit.errors import RpgkitError
+from rpgkit.policy.interface import Policy, PolicyInput
 from rpgkit.robot import Robot, load_robot
+from rpgkit.tracking.reference import ReferenceClip
 
 # Uniform noise half-widths at noise level 1 (HumanoidVerse's actor noise scales), physical units.
 NOISE_HALF_WIDTH = {"joint_pos": 0.01, "joint_vel": 1.0, "root_ang_vel_b": 0.3, "projected_gravity": 0.2}
@@ -52,7 +52,7 @@ class Sim2SimConfig:
             mimics a policy fed from the torso IMU).
         ground_reference: shift each reference clip vertically so its supporting foot stands on the
             floor, as ``rpgkit train`` does (clips retargeted for another G1 description float or sink a
-            few cm; ASAP's jump_forward clip floats 6.8 cm). Used by :func:`rpgkit.deploy.evaluate`.
+            few cm; ASAP's jump_forward clip floats 6.8 cm). Used by :func:`rpgkit.eval.evaluate`.
     """
 
     sim_dt: float = 0.001
