@@ -117,3 +117,33 @@ def test_init_from_a_run_folder_starts_each_skill_from_its_own_expert(tmp_path):
     (tmp_path / "other_run/experts/kick").mkdir(parents=True)
     with pytest.raises(RpgkitError, match=r"no expert for skill 'punch'; the run has \['kick'\]"):
         train_experts(SAMPLE, tmp_path / "bad", cfg.replace(init_from=str(tmp_path / "other_run")), log=False)
+
+
+def test_feedforward_warm_start_aims_the_arms_at_the_reference(tmp_path):
+    from rpgkit.train.warmstart import JOINT_GROUPS, _slice_of, distill_reference_feedforward
+
+    cfg = tiny_cfg().replace(num_envs=16)
+    r = train_experts(two_skill_lib().motions, tmp_path / "run", cfg.replace(iterations=0), log=False)
+    env = r.env
+    report = distill_reference_feedforward(r, "upper", rollouts=3, epochs=40, batch_size=128)
+    assert set(report) == {"punch", "punch_copy"}
+    for v in report.values():  # the arm targets were far from the fresh actors' outputs; now they are learnt
+        assert v["mse_after"] < 0.2 * v["mse_before"]
+    obs = env.get_observations()  # fresh states: arms follow the reference, legs keep the actor's own action
+    a = r.act(obs, env.skill, stochastic=False)[0]
+    ref = obs["policy"][:, _slice_of(env.obs_layout["policy"], "ref_joint_pos")] / env.robot.action_scale
+    arms = list(JOINT_GROUPS["upper"])
+    assert float((a[:, arms] - ref[:, arms]).abs().mean()) < 0.25 * float(ref[:, arms].abs().mean())
+    with pytest.raises(RpgkitError, match=r"unknown joint group 'hands'.*\['all', 'upper'\]"):
+        distill_reference_feedforward(r, "hands")
+    env.close()
+
+
+def test_init_from_full_checkpoints_brings_the_critics_too(tmp_path):
+    cfg = tiny_cfg()
+    src = train_experts(two_skill_lib().motions, tmp_path / "src", cfg.replace(iterations=2), log=False)
+    dst = train_experts(two_skill_lib().motions, tmp_path / "dst",
+                        cfg.replace(iterations=0, init_from=str(tmp_path / "src")), log=False)
+    obs = dst.env.get_observations()
+    for a, b in zip(src.algs, dst.algs, strict=True):
+        torch.testing.assert_close(b.critic(obs), a.critic(obs))

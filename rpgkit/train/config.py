@@ -156,6 +156,9 @@ class TrainConfig:
     # ppo.init_noise_std and the critics start fresh. A balancing policy (e.g. datasets/policies/stand.pt)
     # spares a small CPU run the ~1 M steps of learning not to fall.
     init_from: str | None = None
+    # After init_from: regress the actors so that this joint group ("upper": arms, "all") aims at the
+    # reference (rpgkit.train.warmstart; the paper's action space, a learned feed-forward). None: off.
+    feedforward_init: str | None = None
     env: EnvConfig = field(default_factory=EnvConfig)
     rpg: RPGConfig = field(default_factory=RPGConfig)
     sampling: StartSamplingConfig = field(default_factory=StartSamplingConfig)

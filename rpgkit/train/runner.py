@@ -467,7 +467,18 @@ class MultiExpertRunner:
         else:
             sources = [path] * len(self.skills)
         for alg, src in zip(self.algs, sources, strict=True):
-            self._load_actor(alg, src, load_expert_checkpoint(src))
+            ck = load_expert_checkpoint(src)
+            self._load_actor(alg, src, ck)
+            self._load_critic(alg, ck)
+
+    def _load_critic(self, alg, ck: dict) -> None:
+        """The source's critic too, when it has one of this run's shape (full checkpoints; slim ones do not)."""
+        state = ck.get("critic_state_dict")
+        if state is None:
+            return
+        mine = alg.critic.state_dict()
+        if set(state) == set(mine) and all(state[k].shape == mine[k].shape for k in mine):
+            alg.critic.load_state_dict(state, strict=True)
 
     def _load_actor(self, alg, path: Path, ck: dict) -> None:
         env, pc = self.env, self.cfg.ppo
@@ -553,6 +564,13 @@ def train_experts(
         runner.resume()
     elif cfg.init_from:
         runner.initialize_from(cfg.init_from)
+    if cfg.feedforward_init and not resume:
+        from rpgkit.train.warmstart import distill_reference_feedforward
+
+        for skill, r in distill_reference_feedforward(runner, cfg.feedforward_init).items():
+            if log:
+                print(f"feed-forward warm start ({cfg.feedforward_init}) {skill}: action mse "
+                      f"{r['mse_before']:.3f} -> {r['mse_after']:.3f} on {r['samples']} states")
     runner.learn(cfg.iterations, max_wall_s=max_wall_s)
     env.close()
     return runner
