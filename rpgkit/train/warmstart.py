@@ -92,7 +92,7 @@ def distill_reference_feedforward(
         actor = alg.actor
         x, y = policy_obs[ids], targets[ids]
 
-        def mean_action(batch):
+        def mean_action(batch, actor=actor):
             return actor.mlp(actor.obs_normalizer(batch))[..., : env.num_actions]
 
         with torch.no_grad():
