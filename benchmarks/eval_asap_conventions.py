@@ -30,11 +30,12 @@ from rich.table import Table
 
 from rpgkit.atomic import write_text_atomic
 from rpgkit.eval.metrics import tracking_metrics
-from rpgkit.eval.sim2sim import Sim2SimConfig, Sim2SimRunner, _quat_rotate_inverse
+from rpgkit.eval.sim2sim import Sim2SimConfig, Sim2SimRunner
 from rpgkit.motionlib.ground import grounded
 from rpgkit.policy.asap import AsapObsConventions, AsapTrackingPolicy
 from rpgkit.policy.interface import ControlSpec, PolicyInput
 from rpgkit.robot import load_robot
+from rpgkit.robot import quat_rotate_inverse_wxyz as _quat_rotate_inverse
 from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 REPO = Path(__file__).resolve().parents[1]
