@@ -187,7 +187,7 @@ def main() -> int:
     os.environ.setdefault("RPGKIT_DATA", str(REPO.parent / "shared/data"))
 
     from rpgkit.motionlib import MotionLib
-    from rpgkit.train.motions import grounded_library
+    from rpgkit.motionlib.ground import grounded_library
 
     lib = grounded_library(MotionLib.load(MANIFEST))
     picks = [s for s in args.only.split(",") if s]
