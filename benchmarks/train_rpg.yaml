@@ -22,3 +22,4 @@ ppo:
   actor_hidden_dims: [256, 128, 64]
   critic_hidden_dims: [256, 128, 64]
   init_noise_std: 0.3
+  overlap: true
