@@ -13,6 +13,7 @@ from rpgkit.policy.gating import BUNDLE_KIND, load_gated_bundle
 from rpgkit.policy.onnx import PolicyMetadata, export_onnx, onnx_parity
 from rpgkit.policy.tracking_policy import exportable
 from rpgkit.robot import load_robot
+from rpgkit.safe_load import load_checkpoint
 
 
 def export_run(
@@ -38,7 +39,7 @@ def export_run(
             f = folder_checkpoint(run_dir / "gating")
             if f is None:
                 raise RpgkitError(f"{run_dir}: no gating/latest.pt or policy.pt; for an expert run pass --skill NAME")
-        head = torch.load(f, map_location="cpu", weights_only=False)
+        head = load_checkpoint(f, "policy checkpoint")
         if not (isinstance(head, dict) and head.get("kind") == BUNDLE_KIND):
             raise RpgkitError(f"{f}: not a gated bundle; for an expert checkpoint export its run with --skill")
         policy, d = load_gated_bundle(f)

@@ -23,6 +23,7 @@ from tensordict import TensorDict
 
 from rpgkit.atomic import atomic_path
 from rpgkit.errors import RpgkitError
+from rpgkit.safe_load import load_checkpoint
 
 CHECKPOINT_VERSION = 1
 
@@ -150,7 +151,7 @@ def load_expert_checkpoint(path: str | os.PathLike) -> dict:
         path = folder_checkpoint(path) or path / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"expert checkpoint {path} not found")
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    ckpt = load_checkpoint(path, "expert checkpoint")
     missing = [k for k in ("actor_state_dict", "obs_layout", "joint_names", "skill", "kp", "kd") if k not in ckpt]
     if missing:
         raise RpgkitError(f"{path}: not an rpgkit expert checkpoint, missing fields {missing}")

@@ -33,6 +33,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import RobotMotion
 from rpgkit.policy.checkpoint import ExpertPolicy, atomic_torch_save, folder_checkpoint, git_revision
 from rpgkit.robot import load_robot
+from rpgkit.safe_load import load_checkpoint
 
 BUNDLE_KIND = "rpgkit_gated_policy"
 BUNDLE_VERSION = 1
@@ -195,14 +196,14 @@ class GatedPolicy(nn.Module):
 
 
 def motion_record(m) -> dict:
-    """A compact, numpy-only record of a RobotMotion (bodies are recomputed on load)."""
+    """A compact record of a RobotMotion, tensors only (bodies are recomputed on load; older bundles hold numpy)."""
     return {
         "fps": float(m.fps),
         "robot": m.robot,
         "joint_names": list(m.joint_names),
-        "joint_pos": np.asarray(m.joint_pos, dtype=np.float32),
-        "root_pos": np.asarray(m.root_pos, np.float32),
-        "root_quat": np.asarray(m.root_quat, np.float32),
+        "joint_pos": torch.as_tensor(np.asarray(m.joint_pos, dtype=np.float32)),
+        "root_pos": torch.as_tensor(np.asarray(m.root_pos, np.float32)),
+        "root_quat": torch.as_tensor(np.asarray(m.root_quat, np.float32)),
         "skill": m.skill,
         "source": m.source,
     }
@@ -260,7 +261,7 @@ def read_bundle(path: str | os.PathLike) -> dict:
         path = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "gating" / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"gated policy bundle {path} not found")
-    d = torch.load(path, map_location="cpu", weights_only=False)
+    d = load_checkpoint(path, "gated policy bundle")
     if not isinstance(d, dict) or d.get("kind") != BUNDLE_KIND:
         raise RpgkitError(
             f"{path}: not an rpgkit gated-policy bundle (kind {d.get('kind') if isinstance(d, dict) else None!r})"

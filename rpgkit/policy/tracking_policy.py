@@ -34,6 +34,7 @@ from rpgkit.policy.checkpoint import ExpertPolicy, folder_checkpoint, load_exper
 from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, load_gated_bundle, motion_from_record
 from rpgkit.policy.interface import ControlSpec, PolicyOutput
 from rpgkit.robot import load_robot
+from rpgkit.safe_load import load_checkpoint
 from rpgkit.tracking.frames import anchor_offsets, reference_frames
 from rpgkit.tracking.observations import ActorObsBuilder, RobotState
 from rpgkit.tracking.rotations import quat_rotate
@@ -195,7 +196,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
             f"{path}: no policy checkpoint (expected a .pt file, gating/latest.pt, gating/policy.pt, latest.pt "
             "or policy.pt)"
         )
-    head = torch.load(f, map_location="cpu", weights_only=False)
+    head = load_checkpoint(f, "policy checkpoint")
     if isinstance(head, dict) and head.get("kind") == BUNDLE_KIND:
         policy, d = load_gated_bundle(f)
         ms = [motion_from_record(r) for r in d["motions"]]

@@ -29,6 +29,7 @@ from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.checkpoint import atomic_torch_save, build_actor, git_revision, write_policy_file
+from rpgkit.safe_load import load_checkpoint
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
@@ -507,12 +508,12 @@ class MultiExpertRunner:
         state_path = self.run_dir / "runner_state.pt"
         if not state_path.is_file():
             raise RpgkitError(f"--resume: {state_path} not found (nothing to resume in {self.run_dir})")
-        st = torch.load(state_path, map_location="cpu", weights_only=False)
+        st = load_checkpoint(state_path, "runner state")
         for m, skill in enumerate(self.skills):
             p = self.run_dir / "experts" / skill / "latest.pt"
             if not p.is_file():
                 raise RpgkitError(f"--resume: {p} not found; skills of this run: {self.skills}")
-            ck = torch.load(p, map_location="cpu", weights_only=False)
+            ck = load_checkpoint(p, "expert checkpoint")
             self.algs[m].load(ck, None, strict=True)
             self.algs[m].learning_rate = ck.get("learning_rate", self.algs[m].learning_rate)
         env = self.env
