@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from rpgkit.commands._checks import check_deploy_sim_args, check_export_args
 from rpgkit.commands._common import user_errors
 
 if not os.environ.get("DISPLAY"):
@@ -62,6 +63,8 @@ def register(app: typer.Typer) -> None:
             from rpgkit.deploy.driver import SimConfig, run_sim
             from rpgkit.deploy.session import write_report
 
+            check_deploy_sim_args([Path(policy), motions, script, Path(locomotion)], video, report, plot, duration,
+                                  video_fps)
             skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)
             show = viewer if viewer is not None else (bool(os.environ.get("DISPLAY")) and video is None)
             rep = run_sim(
@@ -99,6 +102,7 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rpgkit.deploy.export import export_run
 
+            check_export_args(run_dir, out)
             path, meta, err = export_run(run_dir, out, skill=skill, check=check)
             typer.echo(
                 f"wrote {path}: {meta.kind} policy, {meta.obs_dim} observations -> {meta.action_dim} "

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from rpgkit.commands._checks import check_eval_args
 from rpgkit.commands._common import user_errors
 
 
@@ -44,6 +45,8 @@ def register(app: typer.Typer) -> None:
 
             from rpgkit.eval import run_eval
 
+            check_eval_args(motions, config, json_out, md_out, video, plots, n, switch_window, sim_dt, delay, friction,
+                            obs_noise)
             console = Console(width=max(Console().width, 120))
             with Progress(console=console, transient=True) as bar:
                 task = bar.add_task("evaluating", total=None)

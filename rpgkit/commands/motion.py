@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from rpgkit.commands._checks import check_convert_args, check_render_args
 from rpgkit.commands._common import user_errors
 
 # MuJoCo picks its GL backend when first imported: make headless rendering work without setup.
@@ -85,6 +86,7 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rpgkit.motionlib import export_motion, import_motions
 
+            check_convert_args(src, dst)
             if clip is None and (fmt == "asap" or (fmt == "auto" and dst.suffix.lower() == ".pkl")):
                 motions = import_motions(src, robot=robot)
             else:
@@ -161,6 +163,7 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rpgkit.motionlib.render import RenderConfig, render_motion
 
+            check_render_args(file, out, width, height, fps)
             m = _pick(file, clip)
             if out.suffix.lower() == ".png" and (width, height) == (640, 480):
                 width, height = 320, 240  # default tile size of a sheet

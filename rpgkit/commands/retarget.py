@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from rpgkit.commands._checks import check_retarget_args
 from rpgkit.commands._common import user_errors
 
 _UNITS = {"pos_err_mean_mm": "mm", "pos_err_max_mm": "mm", "penetration_max_mm": "mm",
@@ -63,6 +64,7 @@ def register(app: typer.Typer) -> None:
             cfg = RetargetConfig(robot=robot, solver=solver)
             if not input.exists():
                 raise RpgkitError(f"{input}: no such file or folder")
+            check_retarget_args(input, out, report, preview, body_model, bvh_map, height, workers)
             columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
                        TimeRemainingColumn())
             if input.is_dir():

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from rpgkit.commands._checks import check_train_args
 from rpgkit.commands._common import user_errors
 
 
@@ -34,6 +35,7 @@ def register(app: typer.Typer) -> None:
             from rpgkit.train.config import TrainConfig
             from rpgkit.train.runner import train_experts
 
+            check_train_args(out, num_envs, iterations, device, [motions, config])
             cfg = TrainConfig.from_yaml(config) if config is not None else TrainConfig()
             changes = {
                 k: v
@@ -66,6 +68,7 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rpgkit.train.gating_runner import GatingConfig, train_gating
 
+            check_train_args(out, num_envs, iterations, None, [experts, motions, config])
             cfg = GatingConfig.from_yaml(config) if config is not None else GatingConfig()
             changes = {k: v for k, v in dict(num_envs=num_envs, iterations=iterations, seed=seed).items()
                        if v is not None}

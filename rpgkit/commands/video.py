@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from rpgkit.commands._checks import check_video_args
 from rpgkit.commands._common import user_errors
 
 
@@ -39,6 +40,8 @@ def register(app: typer.Typer) -> None:
             from rpgkit.video import FitConfig, FrameRange, build_report, video_to_clip, write_report
             from rpgkit.video.preview import render_preview
 
+            check_video_args(video_path, out, report, preview, plot, landmarks, backend, model, height, focal,
+                             start, stride, cutoff)
             frames = FrameRange(start, end, stride)
             cfg = FitConfig(height_m=height, focal_px=focal, joint_cutoff_hz=cutoff, pin_feet=not no_pin_feet)
             kwargs = {"path": landmarks} if backend == "npz" and landmarks is not None else {}
