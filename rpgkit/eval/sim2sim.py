@@ -21,6 +21,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from rpgkit.config_check import check_fields
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.interface import Policy, PolicyInput
 from rpgkit.robot import Robot, load_robot
@@ -86,6 +87,7 @@ class Sim2SimConfig:
         if not isinstance(doc, dict) or any(k not in valid for k in doc):
             bad = sorted(set(doc) - set(valid)) if isinstance(doc, dict) else doc
             raise RpgkitError(f"{path}: unknown sim2sim fields {bad}; valid fields: {valid}")
+        doc = check_fields(str(path), Sim2SimConfig, doc)  # types and ranges from the field hints
         return Sim2SimConfig(**{**doc, **{k: v for k, v in overrides.items() if v is not None}})
 
     def __post_init__(self) -> None:

@@ -16,8 +16,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
+from rpgkit.config_check import check_field, check_mapping, read_yaml_mapping
 from rpgkit.errors import RpgkitError
 from rpgkit.sim.randomization import DomainRandConfig
 from rpgkit.tracking.observations import ObsConfig
@@ -179,10 +178,7 @@ class TrainConfig:
         path = Path(path)
         if not path.is_file():
             raise RpgkitError(f"config file {path} not found")
-        data = yaml.safe_load(path.read_text()) or {}
-        if not isinstance(data, dict):
-            raise RpgkitError(f"{path}: expected a mapping of config fields, got {type(data).__name__}")
-        return _from_dict(TrainConfig, data, str(path))
+        return _from_dict(TrainConfig, read_yaml_mapping(path, "training config"), str(path))
 
     def replace(self, **changes) -> TrainConfig:
         return dataclasses.replace(self, **changes)
@@ -198,6 +194,7 @@ def _to_plain(x):
 
 def _from_dict(cls, data: dict, where: str):
     """Build dataclass ``cls`` from a (partial) mapping; unknown keys are an error listing valid ones."""
+    check_mapping(where, cls, data)
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     kwargs = {}
@@ -206,15 +203,13 @@ def _from_dict(cls, data: dict, where: str):
             raise RpgkitError(f"{where}: unknown field {key!r} in {cls.__name__}; valid fields: {sorted(names)}")
         hint = hints[key]
         default = getattr(cls(), key)
-        if dataclasses.is_dataclass(hint) and isinstance(value, dict):
+        if dataclasses.is_dataclass(hint):
             kwargs[key] = _from_dict(hint, value, f"{where}.{key}")
         elif isinstance(default, dict) and isinstance(value, dict):
             unknown = set(value) - set(default)
             if unknown:
                 raise RpgkitError(f"{where}.{key}: unknown names {sorted(unknown)}; valid names: {sorted(default)}")
-            kwargs[key] = {**default, **value}
-        elif isinstance(default, tuple) and isinstance(value, list):
-            kwargs[key] = tuple(value)
+            kwargs[key] = {**default, **check_field(where, key, hint, value)}
         else:
-            kwargs[key] = value
+            kwargs[key] = check_field(where, key, hint, value)  # type (from the hint) and range
     return cls(**kwargs)

@@ -36,6 +36,7 @@ import torch
 import yaml
 from torch import nn
 
+from rpgkit.config_check import check_field, check_mapping, read_yaml_mapping
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
 from rpgkit.train.run_log import RunLog
@@ -111,6 +112,7 @@ class GatingConfig:
 
     @staticmethod
     def from_dict(d: dict, where: str = "gating config") -> GatingConfig:
+        check_mapping(where, GatingConfig, d)
         names = {f.name for f in dataclasses.fields(GatingConfig)}
         unknown = sorted(set(d) - names)
         if unknown:
@@ -118,6 +120,7 @@ class GatingConfig:
         hints = typing.get_type_hints(GatingConfig)
         kw = {}
         for k, v in d.items():
+            v = check_field(where, k, hints[k], v)  # type (from the hint) and range
             if k == "reward_weights":
                 bad = sorted(set(v) - set(GATING_REWARD_WEIGHTS))
                 if bad:
@@ -125,8 +128,6 @@ class GatingConfig:
                         f"{where}.reward_weights: unknown terms {bad}; valid: {sorted(GATING_REWARD_WEIGHTS)}"
                     )
                 v = {**GATING_REWARD_WEIGHTS, **v}
-            elif "tuple" in str(hints[k]) and isinstance(v, list):
-                v = tuple(v)
             kw[k] = v
         return GatingConfig(**kw)
 
@@ -135,10 +136,7 @@ class GatingConfig:
         path = Path(path)
         if not path.is_file():
             raise RpgkitError(f"gating config {path} not found")
-        data = yaml.safe_load(path.read_text()) or {}
-        if not isinstance(data, dict):
-            raise RpgkitError(f"{path}: expected a mapping of GatingConfig fields")
-        return GatingConfig.from_dict(data, str(path))
+        return GatingConfig.from_dict(read_yaml_mapping(path, "gating config"), str(path))
 
 
 class RunningNorm:
