@@ -10,10 +10,8 @@ their reference clips as tensors hold numpy arrays (the committed ``runs/rpg_gat
 from __future__ import annotations
 
 import os
-import pickle
 import re
 import warnings
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -75,11 +73,10 @@ def load_checkpoint(path: str | os.PathLike, what: str = "checkpoint") -> dict:
         with torch.serialization.safe_globals(_NUMPY_ARRAY_GLOBALS), warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "pickle protocol 4 detected": the outcome is what counts
             obj = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, TypeError, AttributeError, KeyError,
-            IndexError, ImportError, zipfile.BadZipFile, UnicodeDecodeError, OverflowError, MemoryError) as exc:
-        raise _refusal(path, exc) from None
     except OSError as exc:
         raise RpgkitError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    except Exception as exc:  # whatever a malformed or hostile file makes the unpickler raise
+        raise _refusal(path, exc) from None
     if not isinstance(obj, dict):
         raise RpgkitError(f"{path}: not an rpgkit {what} (holds a {type(obj).__name__}, expected a dict)")
     _check_plain_arrays(path, obj)

@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from rpgkit.errors import MotionFormatError
 from rpgkit.human import smpl
 from rpgkit.human.clip import HumanClip
+from rpgkit.npz_fields import floats, number, read_npz
 
 
 def choose_offsets(betas: np.ndarray | None, height: float | None, body_model=None,
@@ -66,6 +67,16 @@ def _pose_to_storage(poses24: np.ndarray, original: np.ndarray) -> np.ndarray:
     return out
 
 
+def _check_frames(path: object, T: int, arrays: dict[str, np.ndarray]) -> None:
+    """At least two frames and finite values before any forward kinematics or SVD sees them."""
+    if T < 2:
+        raise MotionFormatError(path, "poses", f"expected at least 2 frames, got {T}")
+    for name, arr in arrays.items():
+        if not np.all(np.isfinite(arr)):
+            bad = tuple(np.argwhere(~np.isfinite(arr))[0].tolist())
+            raise MotionFormatError(path, name, f"contains NaN/inf (first at index {bad})")
+
+
 def clip_from_smpl(poses: np.ndarray, trans: np.ndarray, fps: float, betas=None, gender="neutral",
                    source="", offsets=None, height=None, body_model=None, up: str = "auto",
                    path: object = "<smpl>") -> HumanClip:
@@ -78,6 +89,7 @@ def clip_from_smpl(poses: np.ndarray, trans: np.ndarray, fps: float, betas=None,
     trans = np.asarray(trans, dtype=np.float64)
     if trans.shape != (T, 3):
         raise MotionFormatError(path, "trans", f"expected ({T}, 3), got {trans.shape}")
+    _check_frames(path, T, {"poses": p24, "trans": trans})
     betas = np.zeros(0) if betas is None else np.asarray(betas, dtype=np.float64).reshape(-1)
     off = offsets if offsets is not None else choose_offsets(betas, height, body_model, gender)
     if up == "auto":
@@ -101,10 +113,7 @@ def clip_from_smpl(poses: np.ndarray, trans: np.ndarray, fps: float, betas=None,
 def read_amass(path: str | Path, offsets=None, height=None, body_model=None, up: str = "auto") -> HumanClip:
     """Read an AMASS npz (``poses``, ``trans``, ``betas``, ``gender``, ``mocap_framerate`` or ``fps``)."""
     path = Path(path)
-    try:
-        z = np.load(path, allow_pickle=False)
-    except Exception as exc:
-        raise MotionFormatError(path, None, f"not a readable .npz file ({exc.__class__.__name__}: {exc})") from None
+    z = read_npz(path)  # object/complex arrays are refused here, by field
     with z:
         files = set(z.files)
         for key in ("poses", "trans"):
@@ -116,8 +125,8 @@ def read_amass(path: str | Path, offsets=None, height=None, body_model=None, up:
                                     f"or 'fps' (file has {sorted(files)})")
         gender = z["gender"] if "gender" in files else np.asarray("neutral")
         gender = gender.tobytes().decode().strip("\x00") if gender.dtype.kind == "S" else str(gender)
-        return clip_from_smpl(z["poses"], z["trans"], float(np.asarray(z[fps_key]).reshape(-1)[0]),
-                              betas=z["betas"] if "betas" in files else None, gender=gender,
+        return clip_from_smpl(floats(path, z, "poses"), floats(path, z, "trans"), number(path, z, fps_key),
+                              betas=floats(path, z, "betas"), gender=gender,
                               source=f"amass:{path.name}", offsets=offsets, height=height,
                               body_model=body_model, up=up, path=path)
 

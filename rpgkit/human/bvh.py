@@ -110,7 +110,10 @@ def parse_bvh(path: str | Path) -> tuple[BvhSkeleton, np.ndarray, float]:
     if not m:
         raise MotionFormatError(path, "MOTION", "missing 'Frames:' / 'Frame Time:' lines")
     frames, frame_time = int(m.group(1)), float(m.group(2))
-    data = np.array(motion[m.end():].split(), dtype=np.float64)
+    try:
+        data = np.array(motion[m.end():].split(), dtype=np.float64)
+    except ValueError as exc:  # a word where a number should be
+        raise MotionFormatError(path, "MOTION", f"non-numeric channel value ({exc})") from None
     nch = sum(len(c) for c in channels)
     if frames < 2 or data.size < frames * nch:
         raise MotionFormatError(path, "MOTION", f"expected {frames} frames x {nch} channels, got {data.size} values")

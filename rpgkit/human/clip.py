@@ -16,8 +16,26 @@ import numpy as np
 
 from rpgkit.atomic import write_atomic
 from rpgkit.errors import MotionFormatError
+from rpgkit.npz_fields import floats, number, read_npz
 
 SCHEMA_VERSION = 1
+
+
+def check_root_scale(path: object, joints: np.ndarray, fps: float, field: str = "trans") -> None:
+    """Refuse a root track that is implausible for the body's own size (translations in cm or mm).
+
+    A body of stature s (the per-frame vertical extent of its joints) does not stand 5 s above the
+    ground plane z=0 nor move faster than 8 s per second (13.6 m/s for 1.7 m: a sprinter's pace).
+    """
+    stature = max(float(np.median(np.ptp(joints[..., 2], axis=1))), 0.3)
+    height = float(np.median(np.abs(joints[:, 0, 2])))
+    if height > 5 * stature:
+        raise MotionFormatError(path, field, f"the pelvis is {height:.1f} units above the ground for a body "
+                                f"{stature:.2f} tall: expected metres (are the translations in cm or mm?)")
+    speed = float(np.median(np.linalg.norm(np.diff(joints[:, 0, :2], axis=0), axis=1))) * fps
+    if speed > 8 * stature:
+        raise MotionFormatError(path, field, f"the root moves at {speed:.1f} units/s (median) for a body "
+                                f"{stature:.2f} tall: expected metres (are the translations in cm or mm?)")
 
 
 @dataclass(frozen=True)
@@ -84,6 +102,7 @@ class HumanClip:
         extent = float(np.ptp(j[..., 2]))
         if extent > 20:
             raise MotionFormatError(path, "joints", f"vertical extent {extent:.0f}: expected metres, not cm/mm")
+        check_root_scale(path, j, self.fps, "trans" if self.trans is not None else "joints")
         return self
 
     def slice(self, start: int, stop: int | None = None) -> HumanClip:
@@ -127,26 +146,23 @@ def load_human_clip(path: str | os.PathLike, offsets: np.ndarray | None = None,
     path = Path(path)
     if not path.is_file():
         raise MotionFormatError(path, None, "file not found")
-    try:
-        z = np.load(path, allow_pickle=False)
-    except Exception as exc:
-        raise MotionFormatError(path, None, f"not a readable .npz file ({exc.__class__.__name__}: {exc})") from None
+    z = read_npz(path)  # object/complex arrays are refused here, by field
     with z:
         files = set(z.files)
         if "joints" not in files or "joint_names" not in files:
             from rpgkit.human.amass import read_amass
 
             return read_amass(path, offsets=offsets, height=height)
-        version = int(z["schema_version"]) if "schema_version" in files else SCHEMA_VERSION
+        version = number(path, z, "schema_version", int) if "schema_version" in files else SCHEMA_VERSION
         if version > SCHEMA_VERSION:
             raise MotionFormatError(path, "schema_version",
                                     f"version {version} is newer than this rpgkit ({SCHEMA_VERSION})")
         fps_key = next((k for k in ("mocap_framerate", "mocap_frame_rate", "fps") if k in files), None)
         if fps_key is None:
             raise MotionFormatError(path, "mocap_framerate", f"frame rate missing (file has {sorted(files)})")
-        get = lambda k: np.asarray(z[k], dtype=np.float64) if k in files else None  # noqa: E731
+        get = lambda k: floats(path, z, k)  # noqa: E731
         clip = HumanClip(
-            fps=float(np.asarray(z[fps_key]).reshape(-1)[0]),
+            fps=number(path, z, fps_key),
             joint_names=tuple(str(n) for n in z["joint_names"]),
             joints=get("joints"),
             poses=get("poses"),

@@ -16,6 +16,7 @@ import numpy as np
 
 from rpgkit.atomic import write_atomic
 from rpgkit.errors import MotionFormatError
+from rpgkit.npz_fields import floats, number, read_npz
 from rpgkit.robot import g1
 
 SCHEMA_VERSION = 1
@@ -180,21 +181,18 @@ def load_motion(path: str | os.PathLike) -> RobotMotion:
     path = Path(path)
     if not path.is_file():
         raise MotionFormatError(path, None, "file not found")
-    try:
-        z = np.load(path, allow_pickle=False)
-    except Exception as exc:  # zipfile/pickle errors are not helpful to a user
-        raise MotionFormatError(path, None, f"not a readable .npz file ({exc.__class__.__name__}: {exc})") from None
+    z = read_npz(path)  # object/complex arrays are refused here, by field
     with z:
         missing = [k for k in _REQUIRED if k not in z.files]
         if missing:
             raise MotionFormatError(path, missing[0], f"required field missing (file has {sorted(z.files)})")
-        version = int(z["schema_version"]) if "schema_version" in z.files else SCHEMA_VERSION
+        version = number(path, z, "schema_version", int) if "schema_version" in z.files else SCHEMA_VERSION
         if version > SCHEMA_VERSION:
             raise MotionFormatError(path, "schema_version",
                                     f"version {version} is newer than this rpgkit ({SCHEMA_VERSION})")
-        get = lambda k: np.asarray(z[k], dtype=np.float64) if k in z.files else None  # noqa: E731
+        get = lambda k: floats(path, z, k)  # noqa: E731
         motion = RobotMotion(
-            fps=float(z["fps"].reshape(-1)[0]),
+            fps=number(path, z, "fps"),
             robot=_str(z["robot"]),
             joint_names=tuple(str(n) for n in z["joint_names"]),
             joint_pos=get("joint_pos"),

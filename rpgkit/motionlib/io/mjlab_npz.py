@@ -27,6 +27,7 @@ from rpgkit.motionlib.io._common import (
     variant_of_width,
 )
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
+from rpgkit.npz_fields import number, read_npz
 from rpgkit.robot import g1
 
 JOINT_ORDERS = ("mujoco", "isaaclab")
@@ -66,12 +67,7 @@ def read_mjlab_npz(path: str | os.PathLike, joint_order: str = "mujoco") -> Robo
     path = Path(path)
     if joint_order not in JOINT_ORDERS:
         raise UnknownNameError("joint order", joint_order, JOINT_ORDERS)
-    try:
-        z = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise MotionFormatError(path, None, "file not found") from None
-    except Exception as exc:
-        raise MotionFormatError(path, None, f"not a readable .npz file ({exc.__class__.__name__}: {exc})") from None
+    z = read_npz(path)  # object/complex arrays are refused here, by field
     with z:
         data = {k: z[k] for k in z.files}
         joint_names = _names(z, "joint_names")
@@ -101,7 +97,7 @@ def read_mjlab_npz(path: str | os.PathLike, joint_order: str = "mujoco") -> Robo
         order = ("pelvis", *map(_child_link, joint_names))
         body_names = order if B == len(order) else tuple(f"body_{i}" for i in range(B))
     root = body_names.index("pelvis") if "pelvis" in body_names else 0
-    fps = float(np.asarray(data["fps"]).reshape(-1)[0])
+    fps = number(path, data, "fps")
     motion = RobotMotion(
         fps=fps, robot=variant, joint_names=g1.joint_names(variant),
         joint_pos=reorder_joints(q, joint_names, g1.joint_names(variant), path),
@@ -116,7 +112,7 @@ def _read_qpos(path: Path, data: dict, joint_names: tuple[str, ...] | None) -> R
     variant = variant_of_width(qpos.shape[1] - 7, path, "qpos")
     names = joint_names or g1.joint_names(variant)
     motion = RobotMotion(
-        fps=float(np.asarray(data["fps"]).reshape(-1)[0]), robot=variant, joint_names=g1.joint_names(variant),
+        fps=number(path, data, "fps"), robot=variant, joint_names=g1.joint_names(variant),
         joint_pos=reorder_joints(qpos[:, 7:], names, g1.joint_names(variant), path), root_pos=qpos[:, :3],
         root_quat=qpos[:, 3:7], skill=skill_from_name(path.stem), source=str(path), meta={"name": path.stem},
     )

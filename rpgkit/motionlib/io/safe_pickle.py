@@ -34,6 +34,8 @@ ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
         ("numpy._core.numeric", "_frombuffer"),
         ("collections", "OrderedDict"),
         ("builtins", "slice"),
+        # pickle protocols 0-2 write an array's bytes as _codecs.encode(latin-1 str): a pure function
+        ("_codecs", "encode"),
     }
 )
 # numpy scalar types (np.float32 etc.) are referenced via ``numpy.dtypes`` in numpy >= 1.25.
