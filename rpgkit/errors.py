@@ -25,3 +25,9 @@ class UnknownNameError(RpgkitError, KeyError):
 
     def __str__(self) -> str:  # KeyError would otherwise repr() the message
         return str(self.args[0])
+
+
+class Interrupted(RpgkitError):
+    """Ctrl-C: the work stopped cleanly (the message says what was saved); the CLI exits with 130."""
+
+    exit_code = 130

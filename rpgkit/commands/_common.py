@@ -38,7 +38,10 @@ def user_errors():
         yield
     except RpgkitError as exc:
         error_line(str(exc))
-        raise typer.Exit(code=2) from None
+        raise typer.Exit(code=getattr(exc, "exit_code", 2)) from None
+    except KeyboardInterrupt:
+        error_line("interrupted (nothing half-written was kept)")
+        raise typer.Exit(code=130) from None
     except OSError as exc:
         if exc.errno not in _USER_ERRNOS:
             raise

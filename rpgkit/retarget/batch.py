@@ -10,6 +10,7 @@ from pathlib import Path
 from rpgkit.atomic import write_text_atomic
 from rpgkit.errors import RpgkitError
 from rpgkit.human.io import SUFFIXES, read_human_motion
+from rpgkit.procs import die_with_parent
 from rpgkit.retarget.config import RetargetConfig
 from rpgkit.retarget.pipeline import RetargetResult, retarget_clip, skill_from_path
 
@@ -87,7 +88,7 @@ def retarget_folder(src: Path, out: Path, cfg: RetargetConfig, read: ReadOptions
         it = map(_job, jobs)
         pool = None
     else:
-        pool = ProcessPoolExecutor(max_workers=workers)
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent)  # no orphans on kill -9
         it = (fut.result() for fut in as_completed([pool.submit(_job, j) for j in jobs]))
     try:
         for path, rep, err in it:
@@ -97,7 +98,7 @@ def retarget_folder(src: Path, out: Path, cfg: RetargetConfig, read: ReadOptions
                 on_done(path, rep, err, done, total)
     finally:
         if pool is not None:
-            pool.shutdown()
+            pool.shutdown(cancel_futures=True)  # on Ctrl-C: queued files are dropped, running ones finish
     if report is not None:
         write_json(report, results)
     return results

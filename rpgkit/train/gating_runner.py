@@ -520,7 +520,10 @@ def train_gating(
     runner.sources = {"experts": str(experts_dir), "motions": str(motions)}
     if resume:
         runner.resume()
-    runner.learn(cfg.iterations)
+    from rpgkit.train.snapshot import saved_on_interrupt
+
+    with saved_on_interrupt(runner, out):
+        runner.learn(cfg.iterations)
     env.close()
     return runner
 

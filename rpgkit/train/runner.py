@@ -28,11 +28,11 @@ from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
-from rpgkit.policy.checkpoint import atomic_torch_save, build_actor, git_revision, write_policy_file
-from rpgkit.safe_load import load_checkpoint
+from rpgkit.policy.checkpoint import build_actor, git_revision
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
+from rpgkit.train.snapshot import load_snapshot, save_snapshot, saved_on_interrupt
 
 
 class MultiExpertRunner:
@@ -424,16 +424,12 @@ class MultiExpertRunner:
         }
 
     def save(self) -> None:
-        for m, skill in enumerate(self.skills):
-            ck = self.expert_checkpoint(m)
-            d = self.run_dir / "experts" / skill
-            atomic_torch_save(ck, d / f"model_{self.iteration}.pt")
-            atomic_torch_save(ck, d / "latest.pt")
-            write_policy_file(ck, d / "policy.pt")
+        """One consistent snapshot: every expert's model_<it>.pt, then the runner state that points to them."""
         env = self.env
-        atomic_torch_save(
+        save_snapshot(
+            self.run_dir,
+            {skill: self.expert_checkpoint(m) for m, skill in enumerate(self.skills)},
             {
-                "iteration": self.iteration,
                 "env_steps": self.env_steps,
                 "wall_s": self.wall_s,
                 **env.curriculum_state(),
@@ -443,7 +439,7 @@ class MultiExpertRunner:
                 "env_rng": env.gen.get_state(),
                 "sim_rng": env.sim.rng.bit_generator.state,
             },
-            self.run_dir / "runner_state.pt",
+            self.iteration,
         )
 
     def initialize_from(self, path: str | os.PathLike) -> None:
@@ -504,16 +500,10 @@ class MultiExpertRunner:
         alg.actor.load_state_dict(state, strict=True)
 
     def resume(self) -> None:
-        """Load every expert's ``latest.pt`` and the runner state of ``run_dir``."""
-        state_path = self.run_dir / "runner_state.pt"
-        if not state_path.is_file():
-            raise RpgkitError(f"--resume: {state_path} not found (nothing to resume in {self.run_dir})")
-        st = load_checkpoint(state_path, "runner state")
+        """Load the run state of ``run_dir`` and the expert checkpoints its snapshot names."""
+        st, cks = load_snapshot(self.run_dir, self.skills)  # checked: every expert at the state's iteration
         for m, skill in enumerate(self.skills):
-            p = self.run_dir / "experts" / skill / "latest.pt"
-            if not p.is_file():
-                raise RpgkitError(f"--resume: {p} not found; skills of this run: {self.skills}")
-            ck = load_checkpoint(p, "expert checkpoint")
+            ck = cks[skill]
             self.algs[m].load(ck, None, strict=True)
             self.algs[m].learning_rate = ck.get("learning_rate", self.algs[m].learning_rate)
         env = self.env
@@ -572,6 +562,7 @@ def train_experts(
             if log:
                 print(f"feed-forward warm start ({cfg.feedforward_init}) {skill}: action mse "
                       f"{r['mse_before']:.3f} -> {r['mse_after']:.3f} on {r['samples']} states")
-    runner.learn(cfg.iterations, max_wall_s=max_wall_s)
+    with saved_on_interrupt(runner, run_dir):
+        runner.learn(cfg.iterations, max_wall_s=max_wall_s)
     env.close()
     return runner
