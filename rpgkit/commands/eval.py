@@ -36,7 +36,7 @@ def register(app: typer.Typer) -> None:
         video: Path | None = typer.Option(None, help="Record the tracking rollouts to this MP4."),
         plots: Path | None = typer.Option(None, help="Folder for tracking (and gating-weight) plots."),
         resume: bool = typer.Option(False, help="Reuse the rollouts an interrupted run with the same --json "
-                                    "and settings finished (cache <json>.partial.json)."),
+                                    "and settings finished (cached beside it: --json r.json -> r.partial.json)."),
     ) -> None:
         """Run the sim2sim evaluator (own PD loop, its own sim rate) and print the paper's tables."""
         with user_errors():

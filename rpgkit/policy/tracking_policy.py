@@ -34,6 +34,7 @@ from rpgkit.policy.checkpoint import ExpertPolicy, folder_checkpoint, load_exper
 from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, load_gated_bundle, motion_from_record
 from rpgkit.policy.interface import ControlSpec, PolicyOutput
 from rpgkit.robot import load_robot
+from rpgkit.run_paths import resolve_stored
 from rpgkit.safe_load import load_checkpoint
 from rpgkit.tracking.frames import anchor_offsets, reference_frames
 from rpgkit.tracking.observations import ActorObsBuilder, RobotState
@@ -219,6 +220,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
             if cfg_path.is_file():
                 motions = (yaml.safe_load(cfg_path.read_text()) or {}).get("motions")
                 if motions:
+                    motions = resolve_stored(motions, cfg_path.parent)  # stored relative to the run
                     break
     if motions is None:
         raise RpgkitError(

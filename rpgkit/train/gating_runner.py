@@ -39,6 +39,7 @@ from torch import nn
 from rpgkit.config_check import check_field, check_mapping, read_yaml_mapping
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
+from rpgkit.run_paths import resolve_stored, stored_path
 from rpgkit.train.run_log import RunLog
 
 # The paper's reward table, column w^g, in the env's term names. feet_air_time keeps the env's
@@ -517,7 +518,8 @@ def train_gating(
     torch.set_num_threads(cfg.torch_threads)
     env, policy, ckpts, chosen, motions = build_gating_env(experts_dir, cfg, motions, skills)
     runner = GatingRunner(env, policy, cfg, out, ckpts, chosen, log=log)
-    runner.sources = {"experts": str(experts_dir), "motions": str(motions)}
+    runner.sources = {k: stored_path(v, out) if isinstance(v, (str, os.PathLike)) else str(v)
+                      for k, v in (("experts", experts_dir), ("motions", motions))}
     if resume:
         runner.resume()
     from rpgkit.train.snapshot import saved_on_interrupt
@@ -548,7 +550,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     available = sorted(p.name for p in root.iterdir() if folder_checkpoint(p)) if root.is_dir() else []
     if not available:
         raise RpgkitError(f"--experts {experts_dir}: no experts/<skill>/latest.pt or policy.pt checkpoints")
-    motions = motions or run.get("motions")
+    motions = motions or (resolve_stored(run["motions"], experts_dir) if run.get("motions") else None)
     if motions is None:
         raise RpgkitError(f"{stored} does not say which motions the experts tracked; pass --motions FILE")
     tcfg = TrainConfig.from_dict(run["config"], str(stored))

@@ -29,6 +29,7 @@ from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.checkpoint import build_actor, git_revision
+from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
@@ -550,7 +551,7 @@ def train_experts(
     env = TrackingEnv(lib, cfg)
     runner = MultiExpertRunner(env, cfg, run_dir, log=log)
     if isinstance(motions, (str, os.PathLike)):
-        runner.motions_source = str(motions)
+        runner.motions_source = stored_path(motions, run_dir)  # resolves from any working directory
     if resume:
         runner.resume()
     elif cfg.init_from:
