@@ -98,8 +98,9 @@ def test_train_refuses_hostile_init_from_and_resume_state(tmp_path):
     hostile_checkpoint(state, marker)
     _refused(_train(run, "--resume"), state, marker)
     state.write_bytes(good)
-    latest = hostile_checkpoint(run / "experts" / "punch" / "latest.pt", marker)
-    _refused(_train(run, "--resume"), latest, marker)
+    named = hostile_checkpoint(run / "experts" / "punch" / "model_1.pt", marker)  # the file the snapshot names
+    _refused(_train(run, "--resume"), named, marker)
+    latest = hostile_checkpoint(run / "experts" / "punch" / "latest.pt", marker)  # what gating and deploy read
     gate = tmp_path / "gate"
     res = runner.invoke(app, ["train", "gating", "--experts", str(run), "--out", str(gate), "--iterations", "1",
                               "--num-envs", "2"])
