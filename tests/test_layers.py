@@ -8,9 +8,11 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "rpgkit"
 
 # Layer of each top-level module; a module may import its own layer's peers only where listed below,
-# and any lower layer. ``errors``/``atomic`` are leaf utilities every layer may use.
+# and any lower layer. ``errors``/``atomic`` and the checks of issue 14 are leaf utilities every layer may use.
 LAYER = {
     "errors": 0, "atomic": 0, "assets": 0,
+    # checks every layer may call (issue 14; they use errors only): loading, config/option/output validation
+    "safe_load": 0.5, "npz_fields": 0.5, "config_check": 0.5, "validate": 0.5, "procs": 0.5, "run_paths": 0.5,
     "robot": 1, "human": 1,
     "motionlib": 2, "video": 2,
     "sim": 3, "retarget": 3,
