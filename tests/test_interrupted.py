@@ -129,3 +129,14 @@ def test_pool_workers_die_with_their_parent(tmp_path):
         assert not any(_running(p) for p in pids), "pool workers outlived their killed parent"
     finally:
         parent.kill()
+
+
+def test_a_committed_snapshot_resumes_from_latest_pt(tmp_path):
+    # what a clone of the repository holds: runner_state.pt names model_<it>.pt (git ignores those), latest.pt is there
+    cfg = tiny_cfg().replace(iterations=2, save_interval=1)
+    run = tmp_path / "run"
+    train_experts(two_skill_lib().motions, run, cfg, log=False)
+    for f in run.rglob("model_*.pt"):
+        f.unlink()
+    r = train_experts(two_skill_lib().motions, run, cfg.replace(iterations=1), resume=True, log=False)
+    assert r.iteration == 3 and _iterations(run) == [1, 2, 3]

@@ -50,6 +50,10 @@ def load_snapshot(run_dir: Path, skills: list[str] | tuple[str, ...]) -> tuple[d
     cks = {}
     for skill in skills:
         p = run_dir / files[skill]
+        if not p.is_file() and (run_dir / "experts" / skill / "latest.pt").is_file():
+            # A committed snapshot keeps latest.pt, not the model_<it>.pt it was written as (git ignores those);
+            # the iteration check below still guarantees it is the same snapshot.
+            p = run_dir / "experts" / skill / "latest.pt"
         if not p.is_file():
             raise RpgkitError(f"--resume: {p} not found; the snapshot of iteration {it} is incomplete")
         ck = load_checkpoint(p, "expert checkpoint")
