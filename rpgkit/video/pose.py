@@ -62,6 +62,8 @@ class LandmarkTrack:
     fps: float  # of the samples (video fps / stride)
     image_size: tuple[int, int]  # (width, height) px
     backend: str
+    subject_box: np.ndarray | None = None  # (T, 4) tracked box x, y, w, h px (NaN where lost), if tracked
+    subject: str = ""  # the --subject choice that made this track ("" for whole frames)
 
     @property
     def num_frames(self) -> int:
@@ -69,7 +71,8 @@ class LandmarkTrack:
 
     @classmethod
     def from_frames(cls, samples: list[Landmarks33 | None], frame_index: Iterable[int], fps: float,
-                    image_size: tuple[int, int], backend: str) -> LandmarkTrack:
+                    image_size: tuple[int, int], backend: str, subject_box: np.ndarray | None = None,
+                    subject: str = "") -> LandmarkTrack:
         T = len(samples)
         img = np.full((T, 33, 2), np.nan)
         wld = np.full((T, 33, 3), np.nan)
@@ -79,7 +82,7 @@ class LandmarkTrack:
             if s is not None:
                 img[t], wld[t], vis[t], det[t] = s.image_xy, s.world_xyz, s.visibility, True
         return cls(img, wld, vis, det, np.asarray(list(frame_index), dtype=np.int64), float(fps),
-                   (int(image_size[0]), int(image_size[1])), backend)
+                   (int(image_size[0]), int(image_size[1])), backend, subject_box, subject)
 
 
 class PoseBackend(Protocol):
@@ -92,6 +95,13 @@ class PoseBackend(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+def reset_backend(est: PoseBackend) -> None:
+    """Make a tracking backend detect afresh on the next frame (no-op for backends without state)."""
+    reset = getattr(est, "reset", None)
+    if reset is not None:
+        reset()
 
 
 @contextlib.contextmanager
@@ -112,6 +122,9 @@ def _quiet_stderr():
         os.close(devnull)
 
 
+_BLANK = np.zeros((64, 64, 3), np.uint8)
+
+
 class MediaPipePose:
     """MediaPipe Pose (BlazePose GHUM, full model) in video mode: detection once, then tracking.
 
@@ -123,7 +136,7 @@ class MediaPipePose:
     name = "mediapipe"
 
     def __init__(self, min_detection_confidence: float = 0.5, min_tracking_confidence: float = 0.5,
-                 smooth_landmarks: bool = False) -> None:
+                 smooth_landmarks: bool = False, static_image_mode: bool = False) -> None:
         import warnings
 
         os.environ.setdefault("GLOG_minloglevel", "2")  # MediaPipe's C++ start-up chatter
@@ -132,13 +145,17 @@ class MediaPipePose:
             warnings.simplefilter("ignore")
             from mediapipe.python.solutions import pose as mp_pose
 
-            self._pose = mp_pose.Pose(static_image_mode=False, model_complexity=1,
+            self._pose = mp_pose.Pose(static_image_mode=static_image_mode, model_complexity=1,
                                       smooth_landmarks=smooth_landmarks, enable_segmentation=False,
                                       min_detection_confidence=min_detection_confidence,
                                       min_tracking_confidence=min_tracking_confidence)
             # the first call creates the TFLite delegates (and prints about it); an empty frame
             # finds nobody, so the tracker starts fresh on the first real frame
-            self._pose.process(np.zeros((64, 64, 3), np.uint8))
+            self.reset()
+
+    def reset(self) -> None:
+        """Forget the person followed so far: the next frame runs the person detector again."""
+        self._pose.process(_BLANK)
 
     def __call__(self, rgb: np.ndarray) -> Landmarks33 | None:
         h, w = rgb.shape[:2]
@@ -209,9 +226,11 @@ _TRACK_KEYS = ("image_xy", "world_xyz", "visibility", "detected", "frame_index")
 
 def save_landmarks(track: LandmarkTrack, path: str | os.PathLike) -> Path:
     """Write a landmark track (``.npz``) atomically, with the landmark names stored beside the arrays."""
+    extra = {} if track.subject_box is None else {"subject_box": track.subject_box}
     return write_atomic(path, lambda f: np.savez(
         f, **{k: getattr(track, k) for k in _TRACK_KEYS}, fps=track.fps, image_size=np.asarray(track.image_size),
-        backend=np.asarray(track.backend), landmark_names=np.asarray(LANDMARK_NAMES)), suffix=".npz")
+        backend=np.asarray(track.backend), landmark_names=np.asarray(LANDMARK_NAMES),
+        subject=np.asarray(track.subject), **extra), suffix=".npz")
 
 
 def load_landmarks(path: str | os.PathLike) -> LandmarkTrack:
@@ -232,7 +251,13 @@ def load_landmarks(path: str | os.PathLike) -> LandmarkTrack:
         if data[k].shape != shape:
             raise MotionFormatError(path, k, f"expected shape {shape}, got {data[k].shape}")
     w, h = (int(v) for v in data["image_size"])
+    box = None
+    if "subject_box" in data.files:
+        box = data["subject_box"].astype(np.float64)
+        if box.shape != (T, 4):
+            raise MotionFormatError(path, "subject_box", f"expected shape {(T, 4)}, got {box.shape}")
     return LandmarkTrack(data["image_xy"].astype(np.float64), data["world_xyz"].astype(np.float64),
                          data["visibility"].astype(np.float64), data["detected"].astype(bool),
                          data["frame_index"].astype(np.int64), float(data["fps"]), (w, h),
-                         str(data["backend"]) if "backend" in data.files else "npz")
+                         str(data["backend"]) if "backend" in data.files else "npz", box,
+                         str(data["subject"]) if "subject" in data.files else "")

@@ -109,7 +109,8 @@ class VideoReader:
     because a silently shorter clip would shift every later time stamp.
     """
 
-    def __init__(self, path: str | os.PathLike, frames: FrameRange = FrameRange(), allow_short: bool = False):
+    def __init__(self, path: str | os.PathLike, frames: FrameRange = FrameRange(), allow_short: bool = False,
+                 bgr: bool = False):
         self.info = probe_video(path)
         if frames.start < 0 or frames.stride < 1 or (frames.end is not None and frames.end <= frames.start):
             raise VideoError(self.info.path, f"bad frame range start={frames.start} end={frames.end} "
@@ -119,6 +120,7 @@ class VideoReader:
                              f"(the video has {self.info.frame_count} frames)")
         self.frames = frames
         self.allow_short = allow_short
+        self.bgr = bgr  # yield OpenCV's BGR frames as decoded (saves a full-frame conversion)
         self.indices = frames.indices(self.info.frame_count)
 
     @property
@@ -130,7 +132,7 @@ class VideoReader:
         return len(self.indices)
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        """Yield ``(frame_index, rgb (H, W, 3) uint8)``."""
+        """Yield ``(frame_index, rgb (H, W, 3) uint8)`` (BGR when the reader was made with ``bgr=True``)."""
         cap = _open(self.info.path)
         try:
             if self.frames.start > 0:
@@ -145,7 +147,7 @@ class VideoReader:
                 if not ok or bgr is None:
                     return self._short(i)
                 i += 1
-                yield target, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                yield target, bgr if self.bgr else cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         finally:
             cap.release()
 

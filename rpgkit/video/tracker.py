@@ -1,0 +1,191 @@
+"""Following one person through a video: the pose model runs on a crop around that person only.
+
+Each frame, the subject's box is predicted from the last accepted landmarks (constant velocity), a
+square crop with a margin around it is resized to ``crop_px`` and handed to the pose model, and the
+landmarks are mapped back to the full image (``full = crop / scale + corner``), so the camera and
+root fit downstream see full-image pixels. The pose model's own tracking (MediaPipe in video mode)
+then works inside a window that moves with the person.
+
+Every detection is checked before it is accepted: its box must be where the subject can be (centre
+within ``max_shift`` subject heights of the prediction, plus one height per second lost), its torso
+length within ``max_scale`` of the running reference, and its clothes (colour histograms of torso and
+thighs, :func:`rpgkit.video.subject.appearance`) within ``max_look`` of the subject's. A detection that
+fails is someone else: the model is reset, that person is painted over in the crop and the model
+looks once more, so a passer-by in front of the subject is skipped rather than followed. When the
+subject is not found, the frame is lost (``None``; the fitter interpolates it), the window stops
+moving after a few frames and grows by ``search_growth`` subject sizes per second until it covers the
+whole frame; the subject is re-acquired only by a detection that passes the same checks, i.e. by
+appearance and position continuity, never by jumping to whoever is most visible.
+
+OpenCV's CSRT/KCF trackers are not used on the hot path: on this 2-core machine they cost 10-30 ms a
+frame on a person-sized box (more than the pose model), and they drift onto whoever passes in front.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from rpgkit.video.pose import LM, Landmarks33, PoseBackend, reset_backend
+from rpgkit.video.subject import Box, Person, _mask_person, appearance, appearance_distance
+
+_SHOULDERS = [LM["left_shoulder"], LM["right_shoulder"]]
+_HIPS = [LM["left_hip"], LM["right_hip"]]
+_PAD = (114, 114, 114)
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """How the subject is followed. Lengths are relative to the subject's box; times in seconds."""
+
+    crop_px: int = 384  # side of the square image the pose model sees
+    margin: float = 0.3  # the crop is the box's longer side x (1 + 2 margin), centred on the prediction
+    max_shift: float = 0.5  # accepted centre change per frame, in subject heights
+    max_scale: float = 1.6  # accepted torso-length ratio to the running reference (and its inverse)
+    max_look: float = 0.45  # accepted Bhattacharyya distance of the clothes' colours to the subject's
+    look_rate: float = 0.05  # how fast the reference appearance follows the subject (per accepted frame)
+    search_growth: float = 1.0  # the window grows by this many box sizes per second lost
+    coast_frames: int = 5  # frames the window keeps moving with the last velocity once lost
+    retries: int = 1  # after a rejection: paint the other person over and look again this many times
+
+
+@dataclass
+class TrackerLog:
+    """What happened, per frame and in total (for the report and the preview)."""
+
+    boxes: list = field(default_factory=list)  # (4,) accepted subject box x, y, w, h, or NaN
+    windows: list = field(default_factory=list)  # (4,) the crop window x, y, side, side
+    rejections: int = 0  # detections of someone else (or of nobody plausible) refused
+    reacquisitions: int = 0  # times the subject was found again after being lost
+
+    def as_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(self.boxes, float).reshape(-1, 4), np.asarray(self.windows, float).reshape(-1, 4)
+
+
+def _torso_px(img: np.ndarray) -> float:
+    return float(np.linalg.norm(img[_SHOULDERS].mean(axis=0) - img[_HIPS].mean(axis=0)))
+
+
+def crop_square(frame: np.ndarray, centre: np.ndarray, side: float,
+                out_px: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """``out_px`` square crop of ``frame`` around ``centre`` with ``side`` pixels (padded grey outside).
+
+    Returns the crop, the scale (crop px per frame px) and the crop's top-left corner in the frame, so
+    a crop pixel ``u`` is the frame pixel ``u / scale + corner``.
+    """
+    h, w = frame.shape[:2]
+    side_i = max(int(round(side)), 8)
+    x0, y0 = int(round(centre[0] - side_i / 2)), int(round(centre[1] - side_i / 2))
+    xa, ya, xb, yb = max(x0, 0), max(y0, 0), min(x0 + side_i, w), min(y0 + side_i, h)
+    if xb <= xa or yb <= ya:
+        return np.full((out_px, out_px, 3), _PAD[0], np.uint8), out_px / side_i, np.array([x0, y0], float)
+    roi = frame[ya:yb, xa:xb]
+    if (xa, ya, xb, yb) != (x0, y0, x0 + side_i, y0 + side_i):
+        roi = cv2.copyMakeBorder(roi, ya - y0, y0 + side_i - yb, xa - x0, x0 + side_i - xb,
+                                 cv2.BORDER_CONSTANT, value=_PAD)
+    interp = cv2.INTER_AREA if side_i > out_px else cv2.INTER_LINEAR
+    return cv2.resize(roi, (out_px, out_px), interpolation=interp), out_px / side_i, np.array([x0, y0], float)
+
+
+class SubjectTracker:
+    """Per-frame pose of one chosen person (see module doc). Feed every frame in order.
+
+    ``backend`` is a pose backend used on crops (MediaPipe in video mode); ``start`` the person chosen
+    in the first frame (:func:`rpgkit.video.subject.choose`) or just a box. ``bgr``: frames come in
+    OpenCV's BGR order (only the crop is converted).
+    """
+
+    def __init__(self, backend: PoseBackend, start: Person | Box, fps: float, image_size: tuple[int, int],
+                 cfg: TrackerConfig = TrackerConfig(), bgr: bool = True) -> None:
+        self.est, self.cfg, self.fps, self.bgr = backend, cfg, float(fps), bgr
+        self.image_size = image_size
+        box = start.box if isinstance(start, Person) else start
+        self.box = box
+        self.vel = np.zeros(2)
+        self.side = max(box.w, box.h) * (1 + 2 * cfg.margin)
+        self.height = max(box.h, 1.0)
+        self.torso = _torso_px(start.landmarks.image_xy) if isinstance(start, Person) else None
+        self.look_first = start.look if isinstance(start, Person) else None
+        self.look = self.look_first
+        self.lost = 0
+        self.log = TrackerLog()
+
+    # --- prediction ---------------------------------------------------------------------------------
+
+    def _window(self) -> tuple[np.ndarray, float]:
+        c = self.box.centre + self.vel * min(self.lost + 1, self.cfg.coast_frames)
+        grow = 1.0 + self.cfg.search_growth * self.lost / self.fps
+        side = min(self.side * grow, 1.5 * max(self.image_size))
+        return c, side
+
+    # --- checks -------------------------------------------------------------------------------------
+
+    def _is_subject(self, cand: Landmarks33, look: np.ndarray | None, centre: np.ndarray) -> str | None:
+        """``None`` when ``cand`` can be the subject, else the reason it cannot."""
+        cfg = self.cfg
+        box = Box.of_landmarks(cand)
+        allowed = self.height * (cfg.max_shift + self.lost / self.fps)
+        if np.linalg.norm(box.centre - centre) > allowed:
+            return "position"
+        if self.torso is not None:
+            r = _torso_px(cand.image_xy) / max(self.torso, 1e-6)
+            if not 1.0 / cfg.max_scale <= r <= cfg.max_scale:
+                return "scale"
+        if self.look is not None:
+            if look is None:
+                return None if self.lost == 0 else "appearance"
+            d = appearance_distance(look, self.look)
+            if self.look_first is not None:
+                d = min(d, appearance_distance(look, self.look_first))
+            if d > cfg.max_look:
+                return "appearance"
+        return None
+
+    def _accept(self, cand: Landmarks33, look: np.ndarray | None) -> None:
+        cfg = self.cfg
+        box = Box.of_landmarks(cand)
+        if self.lost == 0:
+            self.vel = 0.5 * self.vel + 0.5 * (box.centre - self.box.centre)
+        else:
+            self.vel = np.zeros(2)
+            self.log.reacquisitions += 1
+        self.box = box
+        self.side = 0.7 * self.side + 0.3 * max(box.w, box.h) * (1 + 2 * cfg.margin)
+        self.height = 0.8 * self.height + 0.2 * max(box.h, 1.0)
+        t = _torso_px(cand.image_xy)
+        self.torso = t if self.torso is None else 0.9 * self.torso + 0.1 * t
+        if look is not None:
+            if self.look is None:
+                self.look = self.look_first = look
+            elif appearance_distance(look, self.look) < 0.5 * cfg.max_look:
+                self.look = (1 - cfg.look_rate) * self.look + cfg.look_rate * look
+        self.lost = 0
+
+    # --- one frame ----------------------------------------------------------------------------------
+
+    def __call__(self, frame: np.ndarray) -> Landmarks33 | None:
+        centre, side = self._window()
+        crop, s, corner = crop_square(frame, centre, side, self.cfg.crop_px)
+        rgb = cv2.cvtColor(crop, cv2.COLOR_BGR2RGB) if self.bgr else crop
+        self.log.windows.append([corner[0], corner[1], side, side])
+        fill = np.array(_PAD, np.uint8)
+        for attempt in range(1 + self.cfg.retries):
+            lm = self.est(rgb)
+            if lm is None:
+                break
+            cand = Landmarks33(lm.image_xy / s + corner, lm.world_xyz, lm.visibility)
+            look = appearance(rgb, lm.image_xy)
+            if self._is_subject(cand, look, centre) is None:
+                self._accept(cand, look)
+                self.log.boxes.append(self.box.as_array())
+                return cand
+            self.log.rejections += 1
+            reset_backend(self.est)  # forget the other person, detect afresh
+            if attempt < self.cfg.retries:
+                rgb = rgb.copy()
+                _mask_person(rgb, lm, fill)
+        self.lost += 1
+        self.log.boxes.append(np.full(4, np.nan))
+        return None
