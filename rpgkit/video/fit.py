@@ -2,7 +2,11 @@
 
 Order of work (all batched over frames):
 
-1. Landmarks below ``min_visibility`` and undetected frames are gaps; they are filled by linear
+0. Frames that cannot be the subject (the root jumps faster than ``max_root_speed`` or the stature
+   changes by more than ``max_stature_change``: :mod:`rpgkit.video.plausibility`) are marked lost, and
+   frames where the pose model reported the mirror image of a turning person are repaired
+   (:mod:`rpgkit.video.orientation`).
+1. Landmarks below ``min_visibility``, undetected and lost frames are gaps; they are filled by linear
    interpolation in time (and carry low weight in the IK).
 2. The 33 landmarks become the 24 SMPL joints (:mod:`rpgkit.video.landmarks`), hip-centred, metric.
 3. Bone lengths are estimated once for the clip (confidence-weighted median per bone, left/right
@@ -16,7 +20,7 @@ Order of work (all batched over frames):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,6 +37,8 @@ from rpgkit.video.grounding import (
 )
 from rpgkit.video.ik import IKResult, solve_ik
 from rpgkit.video.landmarks import smpl_confidence, smpl_joints_from_landmarks
+from rpgkit.video.orientation import FlipConfig, detect_flips, mirror_frames
+from rpgkit.video.plausibility import IdentityCheck, check_identity, landmark_stature
 from rpgkit.video.pose import LandmarkTrack
 from rpgkit.video.reader import VideoError
 from rpgkit.video.temporal import fill_gaps, lowpass
@@ -59,6 +65,10 @@ class FitConfig:
     stand_speed: float = 0.15  # body heights/s: foot landmarks slower than this in the image stand still
     contact_height: float = 0.08  # m: a still foot is in contact if its sole is this close to the lowest
     pin_feet: bool = True  # keep contacting feet on z = 0 and in place
+    max_root_speed: float = 6.0  # m/s: faster root steps mark frames as not the subject (lost)
+    max_stature_change: float = 0.10  # relative: larger stature steps, too
+    repair_flips: bool = True  # find and undo left/right + front/back mirror flips (turns)
+    flips: FlipConfig = field(default_factory=FlipConfig)
 
 
 @dataclass(frozen=True)
@@ -74,6 +84,9 @@ class VideoFit:
     track: LandmarkTrack
     landmark_joints: np.ndarray  # (T, 24, 3) raw hip-centred SMPL joints from the landmarks [m], NaN in gaps
     scale: float  # factor applied to MediaPipe's metric landmarks
+    identity: IdentityCheck  # which detected frames were kept (the subject, moving plausibly)
+    flipped: np.ndarray  # (T,) frames whose mirror-image landmarks were repaired
+    raw_root: np.ndarray  # (T, 3) per-frame root from the image before any check [m, MediaPipe's scale], camera
 
 
 def limit_hand_bend(joints: np.ndarray, max_deg: float = MAX_WRIST_BEND_DEG) -> np.ndarray:
@@ -145,6 +158,19 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     if not track.detected.any():
         raise VideoError(source or "<landmarks>", f"no person found in any of the {track.num_frames} frames")
     fps = track.fps
+    cam = PinholeCamera.default_for(*track.image_size, focal_px=cfg.focal_px)
+    vis0 = np.where(track.detected[:, None], track.visibility, 0.0)
+    world0 = np.where(track.detected[:, None, None], track.world_xyz, np.nan)
+    raw_root = solve_root_translation(world0, track.image_xy, vis0, cam)
+    # in MediaPipe's own metric scale (a human-sized body), before --height rescales the scene
+    identity = check_identity(raw_root, landmark_stature(world0), track.detected, fps, cfg.max_root_speed,
+                              cfg.max_stature_change)
+    if not identity.kept.any():
+        raise VideoError(source or "<landmarks>", "no frame of the track moves plausibly enough to fit")
+    flipped = detect_flips(track, identity.kept, cfg.flips) if cfg.repair_flips else np.zeros(track.num_frames, bool)
+    track = mirror_frames(track, flipped)
+    reported = track
+    track = replace(track, detected=identity.kept)
     vis = np.where(track.detected[:, None], track.visibility, 0.0)
     seen = vis >= cfg.min_visibility
     world = fill_gaps(track.world_xyz, seen | track.detected[:, None])  # a detected but dim landmark is
@@ -161,7 +187,6 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     offsets = offsets * scale
     joints_local = joints_local * scale
 
-    cam = PinholeCamera.default_for(*track.image_size, focal_px=cfg.focal_px)
     root = solve_root_translation(world * scale, image, vis, cam)
     root = fill_gaps(root[:, None], np.isfinite(root[:, None, 0]))[:, 0]
     root = np.concatenate([lowpass(root[:, :2], fps, cfg.root_cutoff_hz),
@@ -195,4 +220,5 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     clip = HumanClip(fps=fps, joint_names=smpl.JOINT_NAMES, joints=joints, poses=poses, trans=trans,
                      betas=np.zeros(10), gender="neutral", confidence=np.clip(conf, 0.0, 1.0),
                      source=f"rpgkit video ({track.backend}){': ' + source if source else ''}")
-    return VideoFit(clip, offsets, cam, grounding, contacts, ik, track, raw * scale, scale)
+    return VideoFit(clip, offsets, cam, grounding, contacts, ik, reported, raw * scale, scale, identity, flipped,
+                    raw_root)

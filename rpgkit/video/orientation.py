@@ -1,0 +1,129 @@
+"""Left/right and front/back flips of a landmark track, found from temporal continuity and repaired.
+
+A monocular pose model cannot always tell a person seen from the front from the same person seen from
+the back: both project to the same image. MediaPipe Pose leans towards a figure that faces the camera,
+so when someone turns away it often swaps left and right part-way through the turn and reports their
+mirror image, i.e. the true body reflected through the image plane (depth reversed) with the left and
+right labels exchanged. The image points are unchanged by that error, so it is repaired exactly by
+swapping the labels back (image, world landmarks and visibility) and reversing the hip-centred depth.
+
+Which frames are flipped is decided for the whole track at once (Viterbi over two states per frame,
+as reported or mirrored), from
+
+* the *facing direction* of the hip and shoulder axes (yaw about the vertical, camera frame): a body
+  turns continuously, so a yaw that jumps at a rate beyond ``max_turn_rate`` costs; the mirrored yaw
+  of a frame is ``pi - yaw``, equal to the reported one in profile, which is where flips are cheap;
+* the *image-space limb order*: between two frames each left/right pair of landmarks (shoulders to
+  ankles) either keeps its labels or swaps them, whichever moves the points less in the image is
+  evidence for or against a change of state;
+* which way the model says the body faces: it leans towards facing the camera, so a frame it reports
+  facing away (``cos(yaw) < 0``) is believed, and mirroring it costs ``away_weight * -cos(yaw)``;
+* a cost per change of state (``switch_cost``) and a tiny one per mirrored frame, so a track with no
+  evidence is left as reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rpgkit.video.pose import LANDMARK_NAMES, LM, LandmarkTrack
+
+# Landmark index -> its mirror (left <-> right), the centre ones (nose) onto themselves.
+MIRROR_LANDMARKS = np.array([
+    LM[n.replace("left_", "right_")] if n.startswith("left_") else LM[n.replace("right_", "left_")]
+    if n.startswith("right_") else LM[n] for n in LANDMARK_NAMES
+])
+_PAIRS = [(LM[f"left_{n}"], LM[f"right_{n}"]) for n in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")]
+_SHOULDERS = (LM["left_shoulder"], LM["right_shoulder"])
+_HIPS = (LM["left_hip"], LM["right_hip"])
+
+
+@dataclass(frozen=True)
+class FlipConfig:
+    """Costs of the flip search. Rates in rad/s; costs are unitless."""
+
+    max_turn_rate: float = 10.0  # yaw rate counted as one unit of cost (squared); a fast spin is ~12
+    image_weight: float = 4.0  # cost per torso length of image motion explained better by the other labels
+    switch_cost: float = 2.0  # per change between reported and mirrored
+    mirror_cost: float = 0.01  # per mirrored frame (a tie-breaker towards the model's answer)
+    away_weight: float = 2.0  # per mirrored frame that the model reported facing away, times -cos(yaw)
+
+
+def facing_yaw(world_xyz: np.ndarray) -> np.ndarray:
+    """(T,) yaw [rad] of the body about the camera's vertical axis: 0 facing the camera, +pi/2 facing
+    image right, from the left-minus-right hip and shoulder directions of camera-frame landmarks."""
+    axes = []
+    for left, right in (_HIPS, _SHOULDERS):
+        a = world_xyz[:, left] - world_xyz[:, right]
+        axes.append(a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-9))
+    a = axes[0] + axes[1]
+    return np.arctan2(a[:, 2], a[:, 0])
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _swap_evidence(image_xy: np.ndarray) -> np.ndarray:
+    """(n,) how much better (in torso lengths) swapped labels explain frame i's image points from frame
+    i-1's than the labels as reported; positive: the model swapped left and right between them."""
+    prev, cur = image_xy[:-1], image_xy[1:]
+    torso = np.linalg.norm(image_xy[:, list(_SHOULDERS)].mean(axis=1) - image_xy[:, list(_HIPS)].mean(axis=1), axis=-1)
+    e = np.zeros(len(cur))
+    for left, right in _PAIRS:
+        keep = np.linalg.norm(cur[:, left] - prev[:, left], axis=-1) + np.linalg.norm(cur[:, right] - prev[:, right],
+                                                                                       axis=-1)
+        swap = np.linalg.norm(cur[:, left] - prev[:, right], axis=-1) + np.linalg.norm(cur[:, right] - prev[:, left],
+                                                                                        axis=-1)
+        e += (keep - swap) / 2.0
+    scale = np.maximum(np.minimum(torso[:-1], torso[1:]), 1e-6) * len(_PAIRS)
+    return np.concatenate([[0.0], np.nan_to_num(e / scale)])
+
+
+def detect_flips(track: LandmarkTrack, use: np.ndarray, cfg: FlipConfig = FlipConfig()) -> np.ndarray:
+    """(T,) True where the reported landmarks are the mirror image of the person (see module doc).
+
+    Only frames in ``use`` (detected, plausible) take part; the others are never flipped.
+    """
+    idx = np.flatnonzero(use)
+    flipped = np.zeros(track.num_frames, bool)
+    if len(idx) < 2:
+        return flipped
+    yaw = facing_yaw(track.world_xyz[idx])
+    yaws = np.stack([yaw, _wrap(np.pi - yaw)], axis=1)  # (n, 2) reported, mirrored
+    dt = np.diff(idx) / track.fps
+    swap = _swap_evidence(track.image_xy[idx])
+    n = len(idx)
+    unary = np.stack([np.zeros(n), cfg.mirror_cost + cfg.away_weight * np.maximum(-np.cos(yaw), 0.0)], axis=1)
+    cost = unary[0].copy()
+    back = np.zeros((n, 2), np.int8)
+    for i in range(1, n):
+        # trans[a, b]: from state a at i-1 to state b at i
+        turn = _wrap(yaws[i][None, :] - yaws[i - 1][:, None]) / dt[i - 1]
+        trans = (turn / cfg.max_turn_rate) ** 2
+        e = cfg.image_weight * swap[i]
+        trans += np.array([[max(e, 0.0), max(-e, 0.0)], [max(-e, 0.0), max(e, 0.0)]])
+        trans += cfg.switch_cost * (1 - np.eye(2))
+        total = cost[:, None] + trans
+        back[i] = np.argmin(total, axis=0)
+        cost = total[back[i], [0, 1]] + unary[i]
+    state = int(np.argmin(cost))
+    for i in range(n - 1, -1, -1):
+        flipped[idx[i]] = bool(state)
+        state = int(back[i, state])
+    return flipped
+
+
+def mirror_frames(track: LandmarkTrack, flipped: np.ndarray) -> LandmarkTrack:
+    """The track with the flipped frames repaired: left/right labels swapped, hip-centred depth reversed."""
+    from dataclasses import replace
+
+    if not flipped.any():
+        return track
+    img, wld, vis = track.image_xy.copy(), track.world_xyz.copy(), track.visibility.copy()
+    img[flipped] = img[flipped][:, MIRROR_LANDMARKS]
+    wld[flipped] = wld[flipped][:, MIRROR_LANDMARKS] * np.array([1.0, 1.0, -1.0])
+    vis[flipped] = vis[flipped][:, MIRROR_LANDMARKS]
+    return replace(track, image_xy=img, world_xyz=wld, visibility=vis)
