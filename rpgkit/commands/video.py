@@ -23,6 +23,11 @@ def register(app: typer.Typer) -> None:
         model: Path = typer.Option(None, help="ONNX pose model for --backend onnx (contract: rpgkit.video."
                                    "onnx_backend)."),
         landmarks: Path = typer.Option(None, help="Landmark cache .npz: reused when it matches, else written."),
+        subject: str = typer.Option("auto", help="Whom to follow: auto (most visible, central, longest present), "
+                                    "largest, center, X,Y,W,H (a box in pixels) or N (N-th from the left), or "
+                                    "none (the pose model on whole frames)."),
+        strict: bool = typer.Option(False, "--strict", help="Exit 2 (writing no clip) when the clip is not "
+                                    "trustworthy: switches to another person, many lost frames, impossible speed."),
         height: float = typer.Option(None, help="The person's stature in m (default: the pose model's scale)."),
         focal: float = typer.Option(None, help="Camera focal length in px (default: the image diagonal)."),
         cutoff: float = typer.Option(4.0, help="Zero-lag low-pass cut-off for body joints, Hz."),
@@ -36,9 +41,12 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+            from rpgkit.errors import RpgkitError
             from rpgkit.video import FitConfig, FrameRange, build_report, video_to_clip, write_report
             from rpgkit.video.preview import render_preview
+            from rpgkit.video.subject import SubjectSpec
 
+            spec = None if subject.strip().lower() == "none" else SubjectSpec.parse(subject)
             frames = FrameRange(start, end, stride)
             cfg = FitConfig(height_m=height, focal_px=focal, joint_cutoff_hz=cutoff, pin_feet=not no_pin_feet)
             kwargs = {"path": landmarks} if backend == "npz" and landmarks is not None else {}
@@ -50,16 +58,28 @@ def register(app: typer.Typer) -> None:
                 task = bar.add_task("pose", total=None)
                 run = video_to_clip(video_path, frames, cfg, backend=backend, landmarks_path=cache,
                                     progress=lambda n, total: bar.update(task, completed=n, total=total),
-                                    backend_kwargs=kwargs)
+                                    backend_kwargs=kwargs, subject=spec)
             fit = run.fit
+            rep = build_report(fit, run.wall_s, run.pose_s or None, run.reused_landmarks, run.tracking)
+            doubt = "; ".join(rep["untrustworthy_because"])
+            if strict and doubt:
+                if report is not None:
+                    write_report(rep, report)
+                see = f"; see {report}" if report is not None else ""
+                raise RpgkitError(f"{video_path}: the clip is not trustworthy ({doubt}); no clip written "
+                                  f"(--subject, --start/--end choose whom and when){see}")
             fit.clip.save(out)
-            rep = build_report(fit, run.wall_s, run.pose_s or None, run.reused_landmarks)
             console.print(f"wrote {out}: {rep['frames']} frames at {rep['fps']:.2f} fps, detected "
                           f"{100 * rep['detected_frac']:.1f}%, {rep['fps_processed']:.1f} frames/s"
                           f"{' (landmarks reused)' if run.reused_landmarks else ''}", highlight=False)
             console.print(f"  reprojection {rep['reprojection_px_mean']:.1f} px, jitter {rep['jitter']:.2f} m/s^2, "
                           f"feet on ground {rep['foot_ground_err_mm']:.1f} mm, stature {rep['stature_m']:.2f} m, "
                           f"gravity from {rep['gravity_from']}", highlight=False)
+            console.print(f"  subject {rep['subject']}: {rep['lost_frames']} lost frames, {rep['subject_switches']} "
+                          f"switches removed, {rep['flipped_frames']} mirrored frames repaired, max root speed "
+                          f"{rep['max_root_speed']:.1f} m/s", highlight=False)
+            if doubt:
+                console.print(f"[bold yellow]warning:[/] {out} may not follow one person: {doubt}", highlight=False)
             if report is not None:
                 write_report(rep, report)
                 console.print(f"wrote {report}", highlight=False)

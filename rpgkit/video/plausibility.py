@@ -6,7 +6,8 @@ changes size. This check runs on the raw per-frame root position (camera frame, 
 :mod:`rpgkit.video.camera`) and the per-frame stature of the metric landmarks, before any smoothing:
 
 1. *Outliers*: a frame whose root is more than ``max_speed * window_s`` from the median of its
-   neighbours within ``window_s`` (or whose stature differs by more than ``max_stature_change``).
+   neighbours over ``window_s`` before it and from the median over ``window_s`` after it (or whose
+   stature differs from both by more than ``max_stature_change``).
 2. *Steps*: where the median root over the next ``window_s`` differs from the median over the last
    ``window_s`` by more than ``max_speed`` allows (or the median stature by ``max_stature_change``),
    the track is cut. Medians make both tests blind to per-frame depth noise.
@@ -40,7 +41,7 @@ class IdentityCheck:
 
     kept: np.ndarray  # (T,) bool: detected and plausible
     rejected: np.ndarray  # (T,) bool: detected but implausible (someone else, or an impossible jump)
-    switches: int  # segments rejected as someone else (a sustained jump away and back)
+    switches: int  # stretches rejected as someone else (a sustained jump away, then back)
     implausible: int  # single frames rejected (a jump away from both neighbours)
     segments: tuple[tuple[int, int], ...]  # [start, stop) frame ranges of the kept segments
 
@@ -87,15 +88,19 @@ def check_identity(root: np.ndarray, stature: np.ndarray, detected: np.ndarray, 
     k = max(2, int(round(window_s * fps)))
     step_m = max_speed * k / fps
     t, r, s = idx / fps, root[idx], stature[idx]
-    # 1. outliers against the median of the neighbours (not the frame itself, none further than 2k frames)
+    # 1. outliers: frames far from both the median of the k frames before and of the k frames after
+    #    (no further than 2k frames away); a frame at a step matches one side, so it is no outlier
     near_t = np.abs(_around(t, k) - t[:, None]) <= 2 * k / fps
     near_t[:, k] = False
     rw = np.where(near_t[..., None], _around(r, k), np.nan)
     sw = np.where(near_t, _around(s, k), np.nan)
-    enough = near_t.sum(axis=1) >= 2
-    far = np.linalg.norm(r - _median(rw), axis=1) > step_m
-    grew = np.abs(s / _median(sw) - 1.0) > max_stature_change
-    g = np.flatnonzero(~(enough & (far | grew)))
+    lost = np.ones(len(idx), bool)
+    for side in (slice(0, k), slice(k + 1, 2 * k + 1)):
+        m_r, m_s = _median(rw[:, side]), _median(sw[:, side])
+        fits = (np.linalg.norm(r - m_r, axis=1) <= step_m) & (np.abs(s / m_s - 1.0) <= max_stature_change)
+        lost &= np.where(np.isfinite(m_s), ~fits, True)  # a side without neighbours cannot vouch
+    lost &= near_t.sum(axis=1) >= 2
+    g = np.flatnonzero(~lost)
     r, s, tg = r[g], s[g], t[g]
     # 2. steps: medians over the k frames before i and the k frames from i on
     n = len(g)
@@ -147,5 +152,11 @@ def check_identity(root: np.ndarray, stature: np.ndarray, detected: np.ndarray, 
         a, b = segs[j]
         kept[idx[g[a:b]]] = True
     rejected = detected & ~kept
+    # a switch: a run of rejected frames (over the detected ones) holding a rejected segment
+    other = np.zeros(len(idx), bool)
+    for j in set(range(len(segs))) - set(subject):
+        other[g[segs[j][0]:segs[j][1]]] = True
+    d = np.diff(np.concatenate([[0], ~kept[idx], [0]]).astype(np.int8))
+    switches = sum(other[a:b].any() for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
     kept_segments = tuple((int(idx[g[segs[j][0]]]), int(idx[g[segs[j][1] - 1]]) + 1) for j in subject)
-    return IdentityCheck(kept, rejected, len(segs) - len(subject), int(len(idx) - n), kept_segments)
+    return IdentityCheck(kept, rejected, int(switches), int(len(idx) - n), kept_segments)

@@ -1,7 +1,8 @@
 """Preview video: the fitted skeleton drawn over the frames, beside a 3D view of the world clip.
 
-Left: the video with the detected landmarks (small dots) and the fitted SMPL joints projected back
-through the assumed camera (the reprojection error is the gap between the two). Right: the grounded
+Left: the video with the detected landmarks (small dots), the tracked subject's box (green) and the
+fitted SMPL joints projected back through the assumed camera (the reprojection error is the gap
+between the two); frames rejected as someone else are marked LOST. Right: the grounded
 world clip from a fixed oblique virtual camera, with a 1 m floor grid, the root's trail, and the feet
 in contact marked green. Written with FFmpeg (H.264) from ``imageio-ffmpeg``, atomically.
 """
@@ -110,6 +111,8 @@ def render_preview(fit: VideoFit, video: str | os.PathLike, out: str | os.PathLi
     fitted_px = fit.camera.project(fit.grounding.to_camera(clip.joints)) * s
     detected_px = tr.image_xy * s
     view = WorldView(clip.joints, height)
+    boxes = None if tr.subject_box is None else tr.subject_box * s  # the tracked subject's box
+    kept = fit.identity.kept
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
     os.close(fd)
     writer = imageio_ffmpeg.write_frames(tmp, (width_left + height, height), fps=clip.fps, codec="libx264",
@@ -125,7 +128,13 @@ def render_preview(fit: VideoFit, video: str | os.PathLike, out: str | os.PathLi
                 for p in detected_px[t]:
                     cv2.circle(left, (int(p[0]), int(p[1])), 3, (255, 40, 40), -1, cv2.LINE_AA)
             _draw_skeleton(left, fitted_px[t], 2)
-            cv2.putText(left, f"frame {i}  {'' if tr.detected[t] else 'NOT DETECTED'}", (10, 24),
+            if boxes is not None and np.isfinite(boxes[t]).all():
+                x, y, bw, bh = boxes[t]
+                cv2.rectangle(left, (int(x), int(y)), (int(x + bw), int(y + bh)), (80, 255, 80), 2, cv2.LINE_AA)
+            state = "NOT DETECTED" if not tr.detected[t] else "" if kept[t] else "LOST (rejected)"
+            if fit.flipped[t]:
+                state += " mirror repaired"
+            cv2.putText(left, f"frame {i}  {state}", (10, 24),
                         cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
             right = view.render(clip.joints[t], clip.joints[: t + 1, 0], fit.contacts.contact[t])
             cv2.putText(right, f"world (z-up), t = {t / clip.fps:5.2f} s", (10, 24), cv2.FONT_HERSHEY_SIMPLEX,
