@@ -2,16 +2,18 @@
 
 The four ASAP SMPL clips (real human motion: kick, jump forward, side jump, CR7 jump-and-turn) are
 played by a capsule mannequin rendered with MuJoCo (``rpgkit.video.synthetic``), which MediaPipe does
-detect; the video then goes through the whole pipeline (decode, MediaPipe, fit) and the fitted joints
-are compared with the clip's joints after one heading rotation + translation for the whole clip (a
-monocular fit fixes those by convention). Reported per clip, with the true focal length (``--focal``)
-and with rpgkit's default guess (the image diagonal), in mm:
+detect; the video then goes through the whole pipeline (decode, subject tracking, MediaPipe on the crop,
+fit) and the fitted joints are compared with the clip's joints after one heading rotation + translation
+for the whole clip (a monocular fit fixes those by convention). Reported per clip, with the true focal
+length (``--focal``), with rpgkit's default guess (the image diagonal), and "before": the pipeline
+before issue 18 (whole frames, no identity check, no mirror-flip repair) with the true focal, in mm:
 
 * ``mpjpe_mm``: mean joint error, root trajectory included; ``root_mm``: pelvis trajectory error;
 * ``pa_mpjpe_mm``: per-frame Procrustes-aligned (pose only) error, for comparison with the literature;
-* ``root_height_range`` true vs fitted (does a jump go up?).
+* ``root_height_range`` true vs fitted (does a jump go up?); ``flipped_frames``: mirror flips repaired.
 
-Writes benchmarks/results/video_accuracy.json. Needs MUJOCO_GL=egl; slow (rendering on the CPU).
+Writes benchmarks/results/video_accuracy.json (a run on some clips updates their entries only).
+Needs MUJOCO_GL=egl; slow (rendering on the CPU).
 """
 
 from __future__ import annotations
@@ -44,15 +46,16 @@ def pa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
     return float(np.mean(errs))
 
 
-def main(frames: int | None = None) -> dict:
+def main(frames: int | None = None, clips: tuple[str, ...] = CLIPS) -> dict:
     from rpgkit.human import smpl
     from rpgkit.video import FitConfig, FrameRange, video_to_clip
     from rpgkit.video.grounding import sole_heights
+    from rpgkit.video.subject import SubjectSpec
     from rpgkit.video.synthetic import aligned_joint_error, render_mannequin_video
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name in CLIPS:
+        for name in clips:
             z = np.load(DATA / "asap" / "smpl" / f"video_{name}_filter_amass.npz")
             off = smpl.builtin_offsets(1.7)
             joints = smpl.smpl_fk(z["poses"], z["trans"], off)[:frames]
@@ -60,9 +63,12 @@ def main(frames: int | None = None) -> dict:
             video = Path(tmp) / f"{name}.mp4"
             cam = render_mannequin_video(joints, 30.0, video)
             row = {"frames": len(joints)}
-            for label, focal in (("true_focal", cam.focal_px), ("default_focal", None)):
-                run = video_to_clip(video, FrameRange(), FitConfig(height_m=1.7, focal_px=focal),
-                                    landmarks_path=Path(tmp) / f"{name}_lm.npz")
+            before = {"repair_flips": False, "max_root_speed": np.inf, "max_stature_change": np.inf}
+            for label, focal, extra, subject in (("true_focal", cam.focal_px, {}, SubjectSpec()),
+                                                 ("default_focal", None, {}, SubjectSpec()),
+                                                 ("before", cam.focal_px, before, None)):
+                run = video_to_clip(video, FrameRange(), FitConfig(height_m=1.7, focal_px=focal, **extra),
+                                    landmarks_path=Path(tmp) / f"{name}_{subject is None}_lm.npz", subject=subject)
                 fit = run.fit
                 err = aligned_joint_error(fit.clip.joints, joints)
                 row[label] = {
@@ -73,19 +79,24 @@ def main(frames: int | None = None) -> dict:
                     "root_height_range_fit": [float(fit.clip.joints[:, 0, 2].min()),
                                               float(fit.clip.joints[:, 0, 2].max())],
                     "focal_px": float(fit.camera.focal_px),
+                    "flipped_frames": int(fit.flipped.sum()),
                 }
             out[name] = row
-            t, d = row["true_focal"], row["default_focal"]
+            t, d, b = row["true_focal"], row["default_focal"], row["before"]
             print(f"{name:22s} detected {100 * t['detected_frac']:5.1f}%  MPJPE {t['mpjpe_mm']:5.0f} mm "
+                  f"(before {b['mpjpe_mm']:4.0f}, flips repaired {t['flipped_frames']}) "
                   f"(root {t['root_mm']:4.0f}, PA {t['pa_mpjpe_mm']:4.0f})  default focal: MPJPE "
                   f"{d['mpjpe_mm']:5.0f} mm  root z true {t['root_height_range_true'][0]:.2f}-"
                   f"{t['root_height_range_true'][1]:.2f} fit {t['root_height_range_fit'][0]:.2f}-"
                   f"{t['root_height_range_fit'][1]:.2f}", flush=True)
     res = REPO / "benchmarks" / "results" / "video_accuracy.json"
     res.parent.mkdir(parents=True, exist_ok=True)
-    res.write_text(json.dumps(out, indent=2) + "\n")
+    old = json.loads(res.read_text()) if res.is_file() and clips != CLIPS else {}
+    res.write_text(json.dumps({**old, **out}, indent=2) + "\n")
     return out
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else None)
+    # python benchmarks/video_accuracy.py [frames|all] [clip ...]
+    n = sys.argv[1] if len(sys.argv) > 1 else "all"
+    main(None if n == "all" else int(n), tuple(sys.argv[2:]) or CLIPS)
