@@ -20,7 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from rpgkit.video.fit import FitConfig, VideoFit, fit_track
-from rpgkit.video.pose import LandmarkTrack, PoseBackend, load_landmarks, make_backend, save_landmarks
+from rpgkit.video.pose import (
+    LandmarkTrack,
+    PoseBackend,
+    load_landmarks,
+    make_backend,
+    reset_backend,
+    save_landmarks,
+)
 from rpgkit.video.reader import FrameRange, VideoError, VideoReader
 from rpgkit.video.subject import Box, Person, SubjectSpec, choose, find_people, presence_in
 from rpgkit.video.tracker import SubjectTracker, TrackerConfig, TrackerLog
@@ -92,17 +99,22 @@ class VideoRun:
     tracking: Tracking | None = None  # None for whole-frame runs and reused landmarks
 
 
-def _finder(backend: str, backend_kwargs: dict) -> PoseBackend:
-    """A still-image estimator for finding people (MediaPipe with its detector on every call)."""
-    if backend == "mediapipe":
-        return make_backend("mediapipe", **{**backend_kwargs, "static_image_mode": True})
-    return make_backend(backend, **backend_kwargs)
+def still_image(est: PoseBackend):
+    """The backend as a still-image estimator: it forgets the last person before every call, so its
+    person detector runs each time (one model serves both finding people and following one)."""
+
+    def find(rgb: np.ndarray):
+        reset_backend(est)
+        return est(rgb)
+
+    return find
 
 
-def select_subject(reader: VideoReader, spec: SubjectSpec, finder: PoseBackend, scan_s: float = 0.25,
+def select_subject(reader: VideoReader, spec: SubjectSpec, finder, scan_s: float = 0.25,
                    lookahead_s: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0)) -> Selection | None:
     """Find the first frame with anyone in it (looking every ``scan_s`` seconds) and choose the subject.
 
+    ``finder(rgb)`` is a still-image pose estimator (:func:`still_image`).
     ``auto`` with several people also looks at the frames ``lookahead_s`` later, for presence.
     Returns ``None`` when nobody is found in the whole range.
     """
@@ -148,13 +160,14 @@ def estimate_landmarks(reader: VideoReader, backend: str = "mediapipe", progress
     info = reader.info
     selection = tracker = None
     tracked = subject is not None and backend in IMAGE_BACKENDS
-    if tracked:
-        finder = _finder(backend, backend_kwargs)
-        try:
-            selection = select_subject(reader, subject, finder)
-        finally:
-            finder.close()
     est = make_backend(backend, **backend_kwargs)
+    if tracked:
+        try:
+            selection = select_subject(reader, subject, still_image(est))
+        except BaseException:
+            est.close()
+            raise
+        reset_backend(est)
     if selection is not None:
         tracker = SubjectTracker(est, selection.start, reader.fps, (info.width, info.height), tracker_cfg, bgr=True)
     samples, indices, boxes = [], [], []

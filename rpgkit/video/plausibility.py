@@ -12,8 +12,8 @@ changes size. This check runs on the raw per-frame root position (camera frame, 
    ``window_s`` by more than ``max_speed`` allows (or the median stature by ``max_stature_change``),
    the track is cut. Medians make both tests blind to per-frame depth noise.
 3. The pieces between cuts are *segments*, chained in time order: a segment continues the chain
-   whose last segment it starts near (within ``max_speed`` times the window, plus half of
-   ``max_speed`` times the time between them) with the same stature, else it starts a new chain.
+   whose last segment it starts near (within ``max_speed`` times the window, plus ``gap_speed``, a
+   walking pace, times the time between them) with the same stature, else it starts a new chain.
    The chain with the most frames is the subject (one person, seen on and off); the others are
    someone else.
 
@@ -76,8 +76,8 @@ def _median(w: np.ndarray) -> np.ndarray:
 
 
 def check_identity(root: np.ndarray, stature: np.ndarray, detected: np.ndarray, fps: float,
-                   max_speed: float = 6.0, max_stature_change: float = 0.10,
-                   window_s: float = 0.1) -> IdentityCheck:
+                   max_speed: float = 6.0, max_stature_change: float = 0.10, window_s: float = 0.1,
+                   gap_speed: float = 1.5) -> IdentityCheck:
     """Frames of the subject: ``root (T, 3)`` [m] raw per-frame root, ``stature (T,)`` [m] (see module doc)."""
     T = len(detected)
     ok = detected & np.isfinite(root).all(axis=1) & np.isfinite(stature) & (stature > 0)
@@ -140,7 +140,7 @@ def check_identity(root: np.ndarray, stature: np.ndarray, detected: np.ndarray, 
         for c, chain in enumerate(chains):
             pa, pb = segs[chain[-1]]
             _, _, p_tail, s_tail = ends(pa, pb)
-            d = np.linalg.norm(p_head - p_tail) / (step_m + 0.5 * max_speed * (tg[a] - tg[pb - 1]))
+            d = np.linalg.norm(p_head - p_tail) / (step_m + gap_speed * (tg[a] - tg[pb - 1]))
             if d <= 1.0 and abs(s_head / s_tail - 1.0) <= max_stature_change and d < best_d:
                 best, best_d = c, d
         if best is None:

@@ -73,20 +73,23 @@ def crop_square(frame: np.ndarray, centre: np.ndarray, side: float,
     """``out_px`` square crop of ``frame`` around ``centre`` with ``side`` pixels (padded grey outside).
 
     Returns the crop, the scale (crop px per frame px) and the crop's top-left corner in the frame, so
-    a crop pixel ``u`` is the frame pixel ``u / scale + corner``.
+    a crop pixel ``u`` is the frame pixel ``u / scale + corner``. Only the part inside the frame is
+    resized and pasted, so padding costs nothing at full resolution.
     """
     h, w = frame.shape[:2]
     side_i = max(int(round(side)), 8)
+    s = out_px / side_i
     x0, y0 = int(round(centre[0] - side_i / 2)), int(round(centre[1] - side_i / 2))
     xa, ya, xb, yb = max(x0, 0), max(y0, 0), min(x0 + side_i, w), min(y0 + side_i, h)
-    if xb <= xa or yb <= ya:
-        return np.full((out_px, out_px, 3), _PAD[0], np.uint8), out_px / side_i, np.array([x0, y0], float)
-    roi = frame[ya:yb, xa:xb]
-    if (xa, ya, xb, yb) != (x0, y0, x0 + side_i, y0 + side_i):
-        roi = cv2.copyMakeBorder(roi, ya - y0, y0 + side_i - yb, xa - x0, x0 + side_i - xb,
-                                 cv2.BORDER_CONSTANT, value=_PAD)
-    interp = cv2.INTER_AREA if side_i > out_px else cv2.INTER_LINEAR
-    return cv2.resize(roi, (out_px, out_px), interpolation=interp), out_px / side_i, np.array([x0, y0], float)
+    out = np.full((out_px, out_px, 3), _PAD[0], np.uint8)
+    # destination of the part inside the frame, in crop pixels (the same mapping as u = (x - x0) * s)
+    u0, v0 = int(round((xa - x0) * s)), int(round((ya - y0) * s))
+    u1, v1 = min(int(round((xb - x0) * s)), out_px), min(int(round((yb - y0) * s)), out_px)
+    if u1 > u0 and v1 > v0:
+        roi = frame[ya:yb, xa:xb]
+        # bilinear, as MediaPipe itself samples whole frames (area averaging costs ~10x more here)
+        out[v0:v1, u0:u1] = cv2.resize(roi, (u1 - u0, v1 - v0), interpolation=cv2.INTER_LINEAR)
+    return out, s, np.array([x0, y0], float)
 
 
 class SubjectTracker:
