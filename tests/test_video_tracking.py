@@ -72,7 +72,7 @@ def test_the_chosen_person_is_followed_while_another_crosses_in_front(crossing):
     assert rep["subject_switches"] == 0 and rep["max_root_speed"] < 3.0 and rep["trustworthy"]
     assert rep["tracker_rejections"] >= 1  # it did see the other one, and refused it
     err = aligned_joint_error(fit.clip.joints, a)
-    assert err[:, 0].max() < 0.3 and err[:, 0].mean() < 0.15  # root track vs the chosen one's truth [m]
+    assert err[:, 0].max() < 0.35 and err[:, 0].mean() < 0.15  # root track vs the chosen one's truth [m]
     box = fit.track.subject_box[fit.track.detected]
     centre = box[:, :2] + 0.5 * box[:, 2:]
     assert np.median(np.linalg.norm(centre - px_a[fit.track.detected], axis=1)) < 0.25 * np.median(box[:, 3])

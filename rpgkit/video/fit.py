@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.ndimage import median_filter
 
 from rpgkit.human import HumanClip, smpl
 from rpgkit.video.camera import PinholeCamera, solve_root_translation
@@ -189,8 +190,11 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
 
     root = solve_root_translation(world * scale, image, vis, cam)
     root = fill_gaps(root[:, None], np.isfinite(root[:, None, 0]))[:, 0]
+    # depth from the body's size in pixels glitches for a frame or two (e.g. right after the pose model
+    # finds the person again): a running median over 5 frames removes that before the low-pass
+    depth = median_filter(root[:, 2], size=5, mode="nearest") if len(root) >= 5 else root[:, 2]
     root = np.concatenate([lowpass(root[:, :2], fps, cfg.root_cutoff_hz),
-                           lowpass(root[:, 2:], fps, cfg.depth_cutoff_hz)], axis=1)
+                           lowpass(depth[:, None], fps, cfg.depth_cutoff_hz)], axis=1)
     body = lowpass(joints_local, fps, cfg.joint_cutoff_hz)
     for hand, wrist in ((_J["left_hand"], _J["left_wrist"]), (_J["right_hand"], _J["right_wrist"])):
         body[:, hand] = body[:, wrist] + lowpass(joints_local[:, hand] - joints_local[:, wrist], fps,

@@ -128,19 +128,18 @@ def check_identity(root: np.ndarray, stature: np.ndarray, detected: np.ndarray, 
     segs = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
     # 3. chain the segments in time: each joins the chain whose end it continues (if any), the longest
     #    chain is the subject
-    def ends(a: int, b: int) -> tuple[np.ndarray, float, np.ndarray, float]:
-        head, tail = slice(a, min(a + k, b)), slice(max(b - k, a), b)
-        return (np.median(r[head], axis=0), float(np.median(s[head])), np.median(r[tail], axis=0),
-                float(np.median(s[tail])))
+    def end(a: int, b: int, head: bool) -> tuple[np.ndarray, float, float]:
+        """Median root, stature and time of a segment's first (or last) k frames."""
+        sl = slice(a, min(a + k, b)) if head else slice(max(b - k, a), b)
+        return np.median(r[sl], axis=0), float(np.median(s[sl])), float(np.median(tg[sl]))
 
     chains: list[list[int]] = []
     for j, (a, b) in enumerate(segs):
-        p_head, s_head, _, _ = ends(a, b)
+        p_head, s_head, t_head = end(a, b, head=True)
         best, best_d = None, np.inf
         for c, chain in enumerate(chains):
-            pa, pb = segs[chain[-1]]
-            _, _, p_tail, s_tail = ends(pa, pb)
-            d = np.linalg.norm(p_head - p_tail) / (step_m + gap_speed * (tg[a] - tg[pb - 1]))
+            p_tail, s_tail, t_tail = end(*segs[chain[-1]], head=False)
+            d = np.linalg.norm(p_head - p_tail) / (step_m + gap_speed * max(t_head - t_tail, 0.0))
             if d <= 1.0 and abs(s_head / s_tail - 1.0) <= max_stature_change and d < best_d:
                 best, best_d = c, d
         if best is None:

@@ -126,7 +126,7 @@ _LEGS = [LM[n] for n in ("left_hip", "right_hip", "right_knee", "left_knee")]
 def _region_hist(hsv: np.ndarray, poly: np.ndarray) -> np.ndarray | None:
     mask = np.zeros(hsv.shape[:2], np.uint8)
     cv2.fillConvexPoly(mask, np.round(poly).astype(np.int32), 255)
-    if cv2.countNonZero(mask) < 20:
+    if cv2.countNonZero(mask) < 12:
         return None
     hist = cv2.calcHist([hsv], [0, 1, 2], mask, list(_HIST_BINS), [0, 180, 0, 256, 0, 256]).ravel()
     return hist / max(float(hist.sum()), 1e-9)
@@ -138,10 +138,11 @@ def appearance(rgb: np.ndarray, image_xy: np.ndarray) -> np.ndarray | None:
     ``image_xy (33, 2)`` in the pixel frame of ``rpgkit`` (RGB, uint8). The quadrilaterals are shrunk by
     15 % towards their centre so background at the edges counts little. ``None`` when too small.
     """
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    step = max(1, min(rgb.shape[:2]) // 192)  # colours need no detail: every step-th pixel
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[::step, ::step]), cv2.COLOR_RGB2HSV)
     out = []
     for ids in (_TORSO, _LEGS):
-        poly = image_xy[ids]
+        poly = image_xy[ids] / step
         if not np.isfinite(poly).all():
             return None
         c = poly.mean(axis=0)
