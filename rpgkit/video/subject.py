@@ -12,7 +12,7 @@ again, and the frame is also searched in overlapping squares so that small peopl
   frame where anyone is found are scored ``presence * visibility * centrality * sqrt(height share)``,
   where presence is the fraction of a few later frames (up to 2 s on) in which the same person
   (nearest box of a similar appearance) is found again.
-* ``largest``: the tallest box; ``center``: the box nearest the image centre;
+* ``largest``: the largest box (area); ``center``: the box nearest the image centre;
 * ``X,Y,W,H``: the person best overlapping this box (pixels, top-left corner and size); when nobody
   overlaps it, tracking starts from the box itself;
 * ``N``: the N-th person from the left (1 = leftmost).
@@ -118,7 +118,7 @@ class SubjectSpec:
 
 # --- appearance: what the person wears ---------------------------------------------------------------
 
-_HIST_BINS = (8, 4, 4)  # hue, saturation, value
+_HIST_BINS = (12, 3, 2)  # hue, saturation, value (coarse in value: shading changes it most)
 _TORSO = [LM[n] for n in ("left_shoulder", "right_shoulder", "right_hip", "left_hip")]
 _LEGS = [LM[n] for n in ("left_hip", "right_hip", "right_knee", "left_knee")]
 
@@ -133,7 +133,7 @@ def _region_hist(hsv: np.ndarray, poly: np.ndarray) -> np.ndarray | None:
 
 
 def appearance(rgb: np.ndarray, image_xy: np.ndarray) -> np.ndarray | None:
-    """Colour histograms (2, 128) of the torso (shoulders-hips) and thighs (hips-knees) polygons.
+    """Colour histograms (2, 72) of the torso (shoulders-hips) and thighs (hips-knees) polygons.
 
     ``image_xy (33, 2)`` in the pixel frame of ``rpgkit`` (RGB, uint8). The quadrilaterals are shrunk by
     15 % towards their centre so background at the edges counts little. ``None`` when too small.

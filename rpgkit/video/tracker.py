@@ -9,7 +9,9 @@ then works inside a window that moves with the person.
 Every detection is checked before it is accepted: its box must be where the subject can be (centre
 within ``max_shift`` subject heights of the prediction, plus one height per second lost), its torso
 length within ``max_scale`` of the running reference, and its clothes (colour histograms of torso and
-thighs, :func:`rpgkit.video.subject.appearance`) within ``max_look`` of the subject's. A detection that
+thighs, :func:`rpgkit.video.subject.appearance`) within ``max_look`` of the subject's (``max_look_near``
+for a detection right at the prediction and of the subject's size: a person turning or stepping into
+shade changes colour histograms, a passer-by of another size or place is refused on those). A detection that
 fails is someone else: the model is reset, that person is painted over in the crop and the model
 looks once more, so a passer-by in front of the subject is skipped rather than followed. When the
 subject is not found, the frame is lost (``None``; the fitter interpolates it), the window stops
@@ -44,8 +46,11 @@ class TrackerConfig:
     margin: float = 0.3  # the crop is the box's longer side x (1 + 2 margin), centred on the prediction
     max_shift: float = 0.5  # accepted centre change per frame, in subject heights
     max_scale: float = 1.6  # accepted torso-length ratio to the running reference (and its inverse)
-    max_look: float = 0.45  # accepted Bhattacharyya distance of the clothes' colours to the subject's
-    look_rate: float = 0.05  # how fast the reference appearance follows the subject (per accepted frame)
+    max_look: float = 0.6  # accepted Bhattacharyya distance of the clothes' colours to the subject's ...
+    max_look_near: float = 0.8  # ... and for a detection right where the subject was predicted, of its size
+    near_shift: float = 0.25  # "right where": centre within this many heights, torso ratio within near_scale
+    near_scale: float = 1.3
+    look_rate: float = 0.1  # how fast the reference appearance follows the subject (per accepted frame)
     search_growth: float = 1.0  # the window grows by this many box sizes per second lost
     coast_frames: int = 5  # frames the window keeps moving with the last velocity once lost
     retries: int = 1  # after a rejection: paint the other person over and look again this many times
@@ -114,6 +119,7 @@ class SubjectTracker:
         self.look = self.look_first
         self.lost = 0
         self.log = TrackerLog()
+        self._near, self._look_d = False, 0.0  # of the detection being checked
 
     # --- prediction ---------------------------------------------------------------------------------
 
@@ -129,22 +135,27 @@ class SubjectTracker:
         """``None`` when ``cand`` can be the subject, else the reason it cannot."""
         cfg = self.cfg
         box = Box.of_landmarks(cand)
-        allowed = self.height * (cfg.max_shift + self.lost / self.fps)
-        if np.linalg.norm(box.centre - centre) > allowed:
+        shift = np.linalg.norm(box.centre - centre) / self.height
+        if shift > cfg.max_shift + self.lost / self.fps:
             return "position"
+        r = 1.0
         if self.torso is not None:
             r = _torso_px(cand.image_xy) / max(self.torso, 1e-6)
             if not 1.0 / cfg.max_scale <= r <= cfg.max_scale:
                 return "scale"
+        self._near = self.lost == 0 and shift <= cfg.near_shift and 1.0 / cfg.near_scale <= r <= cfg.near_scale
         if self.look is not None:
             if look is None:
                 return None if self.lost == 0 else "appearance"
-            d = appearance_distance(look, self.look)
-            if self.look_first is not None:
-                d = min(d, appearance_distance(look, self.look_first))
-            if d > cfg.max_look:
+            self._look_d = d = self._look_distance(look)
+            # where the subject was predicted and of its size, only a clearly different look vetoes
+            if d > (cfg.max_look_near if self._near else cfg.max_look):
                 return "appearance"
         return None
+
+    def _look_distance(self, look: np.ndarray) -> float:
+        d = appearance_distance(look, self.look)
+        return d if self.look_first is None else min(d, appearance_distance(look, self.look_first))
 
     def _accept(self, cand: Landmarks33, look: np.ndarray | None) -> None:
         cfg = self.cfg
@@ -162,7 +173,7 @@ class SubjectTracker:
         if look is not None:
             if self.look is None:
                 self.look = self.look_first = look
-            elif appearance_distance(look, self.look) < 0.5 * cfg.max_look:
+            elif self._near and self._look_d < 0.4:  # follow the subject's look (turns, light), not a mix
                 self.look = (1 - cfg.look_rate) * self.look + cfg.look_rate * look
         self.lost = 0
 
