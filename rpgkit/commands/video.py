@@ -26,6 +26,8 @@ def register(app: typer.Typer) -> None:
         subject: str = typer.Option("auto", help="Whom to follow: auto (most visible, central, longest present), "
                                     "largest, center, X,Y,W,H (a box in pixels) or N (N-th from the left), or "
                                     "none (the pose model on whole frames)."),
+        max_speed: float = typer.Option(6.0, help="m/s: root steps faster than this mark frames as someone else "
+                                        "(lost, interpolated); raise it for a sprint."),
         strict: bool = typer.Option(False, "--strict", help="Exit 2 (writing no clip) when the clip is not "
                                     "trustworthy: switches to another person, many lost frames, impossible speed."),
         height: float = typer.Option(None, help="The person's stature in m (default: the pose model's scale)."),
@@ -48,7 +50,8 @@ def register(app: typer.Typer) -> None:
 
             spec = None if subject.strip().lower() == "none" else SubjectSpec.parse(subject)
             frames = FrameRange(start, end, stride)
-            cfg = FitConfig(height_m=height, focal_px=focal, joint_cutoff_hz=cutoff, pin_feet=not no_pin_feet)
+            cfg = FitConfig(height_m=height, focal_px=focal, joint_cutoff_hz=cutoff, pin_feet=not no_pin_feet,
+                            max_root_speed=max_speed)
             kwargs = {"path": landmarks} if backend == "npz" and landmarks is not None else {}
             if backend == "onnx":
                 kwargs = {"model": model}

@@ -19,8 +19,10 @@ moving after a few frames and grows by ``search_growth`` subject sizes per secon
 whole frame; the subject is re-acquired only by a detection that passes the same checks, i.e. by
 appearance and position continuity, never by jumping to whoever is most visible.
 
-OpenCV's CSRT/KCF trackers are not used on the hot path: on this 2-core machine they cost 10-30 ms a
-frame on a person-sized box (more than the pose model), and they drift onto whoever passes in front.
+OpenCV's CSRT/KCF trackers (opencv-contrib 5.1) are not used: on this 2-core machine, following a
+person-sized box on 720p and 1080p frames cost 2.5-6x (CSRT) and 1-8x (KCF) as much per frame as
+MediaPipe Pose itself in the same run, 2-3x even at half resolution, and a correlation tracker
+follows whoever covers the box. The pose model's own detector is the tracker here.
 """
 
 from __future__ import annotations
