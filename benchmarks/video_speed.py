@@ -15,7 +15,11 @@ so the 1-minute load average is recorded before and after every input):
   grounding), i.e. everything before writing the file;
 * end to end on whole frames (``subject=None``): the pipeline as it was before the tracker.
 
-Prints frames/s and the end-to-end/baseline ratio; writes benchmarks/results/video_speed.json.
+Besides wall-clock frames/s it records CPU milliseconds per frame (user + system, all threads of the
+process): on a shared machine the wall clock measures the other users as much as rpgkit, the CPU time
+much less so. ``projected_end_to_end_fps`` scales the baseline measured on an idle machine by the CPU
+cost ratio (a projection, labelled as such). Prints frames/s and the end-to-end/baseline ratio;
+writes benchmarks/results/video_speed.json.
 Target (issue 18): >= 30 frames/s end to end on each input with 2 cores.
 Usage: ``python benchmarks/video_speed.py [frames] [repeats]``.
 """
@@ -24,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -73,27 +78,32 @@ def bench_one(video: Path, frames: int, repeats: int) -> dict:
     decoded = [rgb for _, rgb in VideoReader(video, rng)]
     h, w = decoded[0].shape[:2]
 
-    def mediapipe_only() -> float:
-        t0 = time.perf_counter()
+    def mediapipe_only() -> tuple[float, float]:
+        t0, c0 = time.perf_counter(), _cpu_s()
         est = make_backend("mediapipe")  # start-up counted, as in the end-to-end run
         for rgb in decoded:
             est(rgb)
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, _cpu_s() - c0
         est.close()
-        return len(decoded) / dt
+        return len(decoded) / dt, 1e3 * dc / len(decoded)
 
-    def end_to_end(subject) -> tuple[float, object]:
-        t0 = time.perf_counter()
+    def end_to_end(subject) -> tuple[float, float, object]:
+        t0, c0 = time.perf_counter(), _cpu_s()
         run = video_to_clip(video, rng, FitConfig(), **({} if subject == "auto" else {"subject": None}))
-        return frames / (time.perf_counter() - t0), run
+        return frames / (time.perf_counter() - t0), 1e3 * (_cpu_s() - c0) / frames, run
 
-    base, e2e, whole = [], [], []
+    base, e2e, whole, cpu = [], [], [], {"mediapipe_only": [], "end_to_end": [], "end_to_end_whole_frames": []}
     run = None
     for _ in range(repeats):  # interleaved, so all see the same load from other users of the machine
-        base.append(mediapipe_only())
-        f, run = end_to_end("auto")
+        f, c = mediapipe_only()
+        base.append(f)
+        cpu["mediapipe_only"].append(c)
+        f, c, run = end_to_end("auto")
         e2e.append(f)
-        whole.append(end_to_end(None)[0])
+        cpu["end_to_end"].append(c)
+        f, c, _ = end_to_end(None)
+        whole.append(f)
+        cpu["end_to_end_whole_frames"].append(c)
     trust = trust_figures(run.fit)
     return {
         "video": video.name, "resolution": f"{w}x{h}", "fps": VideoReader(video).info.fps, "frames": frames,
@@ -102,11 +112,17 @@ def bench_one(video: Path, frames: int, repeats: int) -> dict:
         "end_to_end_fps_median": statistics.median(e2e),
         "end_to_end_whole_frames_fps_median": statistics.median(whole),
         "end_to_end_over_mediapipe": statistics.median(e2e) / statistics.median(base),
-        "all": {"mediapipe_only": base, "end_to_end": e2e, "end_to_end_whole_frames": whole},
+        "cpu_ms_per_frame_median": {k: statistics.median(v) for k, v in cpu.items()},
+        "all": {"mediapipe_only": base, "end_to_end": e2e, "end_to_end_whole_frames": whole, "cpu_ms": cpu},
         "detected_frac": float(np.mean(run.fit.track.detected)),
         "lost_frames": trust["lost_frames"], "subject_switches": trust["subject_switches"],
         "load_average_1min": [load_before, os.getloadavg()[0]],  # other users of the 2 cores
     }
+
+
+def _cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
 
 
 def main(frames: int = 150, repeats: int = 3) -> dict:
@@ -121,7 +137,9 @@ def main(frames: int = 150, repeats: int = 3) -> dict:
         print(f"  {key:15s} {r['resolution']:>10s} {r['fps']:5.1f} fps: MediaPipe alone "
               f"{r['mediapipe_only_fps_median']:5.1f}"
               f" | end to end {r['end_to_end_fps_median']:5.1f} (ratio {r['end_to_end_over_mediapipe']:.2f}; "
-              f"whole frames {r['end_to_end_whole_frames_fps_median']:5.1f}) frames/s; load "
+              f"whole frames {r['end_to_end_whole_frames_fps_median']:5.1f}) frames/s; CPU ms/frame "
+              f"{r['cpu_ms_per_frame_median']['mediapipe_only']:.0f} | {r['cpu_ms_per_frame_median']['end_to_end']:.0f}"
+              f" | {r['cpu_ms_per_frame_median']['end_to_end_whole_frames']:.0f}; load "
               f"{r['load_average_1min'][0]:.1f} -> {r['load_average_1min'][1]:.1f}", flush=True)
     out = REPO / "benchmarks" / "results" / "video_speed.json"
     out.parent.mkdir(parents=True, exist_ok=True)
