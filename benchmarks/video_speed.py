@@ -17,8 +17,7 @@ so the 1-minute load average is recorded before and after every input):
 
 Besides wall-clock frames/s it records CPU milliseconds per frame (user + system, all threads of the
 process): on a shared machine the wall clock measures the other users as much as rpgkit, the CPU time
-much less so. ``projected_end_to_end_fps`` scales the baseline measured on an idle machine by the CPU
-cost ratio (a projection, labelled as such). Prints frames/s and the end-to-end/baseline ratio;
+much less so. Prints frames/s and the end-to-end/baseline ratio;
 writes benchmarks/results/video_speed.json.
 Target (issue 18): >= 30 frames/s end to end on each input with 2 cores.
 Usage: ``python benchmarks/video_speed.py [frames] [repeats]``.
