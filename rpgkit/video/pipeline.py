@@ -119,6 +119,7 @@ def select_subject(reader: VideoReader, spec: SubjectSpec, finder, scan_s: float
     Returns ``None`` when nobody is found in the whole range.
     """
     scan = max(1, int(round(scan_s * reader.fps)))
+    small = spec.mode in ("index", "center", "box")  # small far people matter to these choices
     w, h = reader.info.width, reader.info.height
     first: tuple[int, int, list[Person]] | None = None
     later: list[list[Person]] = []
@@ -127,7 +128,7 @@ def select_subject(reader: VideoReader, spec: SubjectSpec, finder, scan_s: float
         if first is None:
             if pos % scan and not (spec.mode == "box" and pos == 0):
                 continue
-            people = find_people(rgb, finder)
+            people = find_people(rgb, finder, small_people=small)
             if spec.mode == "box" and not people and pos == 0:
                 return Selection(0, i, spec.box, 0, spec)
             if not people:
@@ -137,7 +138,7 @@ def select_subject(reader: VideoReader, spec: SubjectSpec, finder, scan_s: float
                 break
             wanted = {pos + int(round(s * reader.fps)) for s in lookahead_s}
         elif pos in wanted:
-            later.append(find_people(rgb, finder))
+            later.append(find_people(rgb, finder, small_people=small))
             if len(later) == len(wanted):
                 break
     if first is None:

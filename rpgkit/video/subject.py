@@ -198,11 +198,12 @@ def _crop_detect(pose: Callable, rgb: np.ndarray, x0: int, y0: int, side: int) -
 
 
 def find_people(rgb: np.ndarray, pose: Callable[[np.ndarray], Landmarks33 | None], max_people: int = 6,
-                min_visibility: float = 0.5) -> list[Person]:
+                min_visibility: float = 0.5, small_people: bool = True) -> list[Person]:
     """Everyone a still-image pose model finds in ``rgb``: look, paint the person over, look again.
 
     ``pose`` must be a still-image estimator (no tracking between calls). After the whole frame, the
-    frame is searched in overlapping squares of the image's shorter side (small people far away).
+    frame is searched in overlapping squares of the image's shorter side (small people far away),
+    unless ``small_people`` is False and someone was found already.
     People whose main landmarks are mostly seen below ``min_visibility`` are dropped.
     """
     work = rgb.copy()
@@ -216,6 +217,8 @@ def find_people(rgb: np.ndarray, pose: Callable[[np.ndarray], Landmarks33 | None
         windows += [(s, 0, side) if w >= h else (0, s, side) for s in starts]
     found: list[Person] = []
     for x0, y0, size in windows:
+        if size < max(h, w) and found and not small_people:
+            break
         for _ in range(max_people):
             if len(found) >= max_people:
                 return found

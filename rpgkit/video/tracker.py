@@ -56,6 +56,7 @@ class TrackerConfig:
     search_growth: float = 1.0  # the window grows by this many box sizes per second lost
     coast_frames: int = 5  # frames the window keeps moving with the last velocity once lost
     retries: int = 1  # after a rejection: paint the other person over and look again this many times
+    look_every: int = 3  # frames between colour checks while the detection is plainly the followed person
 
 
 @dataclass
@@ -121,7 +122,8 @@ class SubjectTracker:
         self.look = self.look_first
         self.lost = 0
         self.log = TrackerLog()
-        self._near, self._look_d = False, 0.0  # of the detection being checked
+        self._near, self._look_d, self._look = False, 0.0, None  # of the detection being checked
+        self._since_look = 0
 
     # --- prediction ---------------------------------------------------------------------------------
 
@@ -133,7 +135,7 @@ class SubjectTracker:
 
     # --- checks -------------------------------------------------------------------------------------
 
-    def _is_subject(self, cand: Landmarks33, look: np.ndarray | None, centre: np.ndarray) -> str | None:
+    def _is_subject(self, cand: Landmarks33, look_of, centre: np.ndarray) -> str | None:
         """``None`` when ``cand`` can be the subject, else the reason it cannot."""
         cfg = self.cfg
         box = Box.of_landmarks(cand)
@@ -146,8 +148,13 @@ class SubjectTracker:
             if not 1.0 / cfg.max_scale <= r <= cfg.max_scale:
                 return "scale"
         self._near = self.lost == 0 and shift <= cfg.near_shift and 1.0 / cfg.near_scale <= r <= cfg.near_scale
+        # colours are compared on every frame that is not plainly the followed person, and on every
+        # look_every-th one that is (they change slowly; this is the tracker's only per-frame image work)
+        self._since_look = 0 if not self._near else self._since_look + 1
+        look = look_of() if self.look is None or self._since_look % cfg.look_every == 0 else None
+        self._look = look
         if self.look is not None:
-            if look is None:
+            if look is None:  # not looked at (plainly the subject), or too small to tell
                 return None if self.lost == 0 else "appearance"
             self._look_d = d = self._look_distance(look)
             # where the subject was predicted and of its size, only a clearly different look vetoes
@@ -159,7 +166,8 @@ class SubjectTracker:
         d = appearance_distance(look, self.look)
         return d if self.look_first is None else min(d, appearance_distance(look, self.look_first))
 
-    def _accept(self, cand: Landmarks33, look: np.ndarray | None) -> None:
+    def _accept(self, cand: Landmarks33) -> None:
+        look = self._look
         cfg = self.cfg
         box = Box.of_landmarks(cand)
         if self.lost == 0:
@@ -192,9 +200,8 @@ class SubjectTracker:
             if lm is None:
                 break
             cand = Landmarks33(lm.image_xy / s + corner, lm.world_xyz, lm.visibility)
-            look = appearance(rgb, lm.image_xy)
-            if self._is_subject(cand, look, centre) is None:
-                self._accept(cand, look)
+            if self._is_subject(cand, lambda lm=lm, rgb=rgb: appearance(rgb, lm.image_xy), centre) is None:
+                self._accept(cand)
                 self.log.boxes.append(self.box.as_array())
                 return cand
             self.log.rejections += 1
