@@ -95,15 +95,20 @@ def golden():
 
 @pytest.mark.parametrize("name", ["expert", "gating"])
 def test_env_matches_the_recorded_rewards_terminations_and_observations(golden, name):
+    from rpgkit.train.rewards import TRACKING_TERMS
+
     now = run_scenario(name)
     want = {k: v for k, v in golden.items() if k.startswith(f"{name}/")}
-    assert sorted(now) == sorted(want)
+    # the env no longer computes non-tracking terms whose weight is 0 (the expert's torque_diff)
+    weights = _scenario(name).rewards.weights
+    zero = {f"{name}/term/{k}" for k, w in weights.items() if w == 0 and k not in TRACKING_TERMS}
+    assert set(now) == set(want) - zero and (name == "gating" or zero == {"expert/term/torque_diff"})
     # the scenario exercises what it should: terminations, resets and (with RPG) skill switches
     assert want[f"{name}/terminated"].sum() > 0
     if name == "expert":
         assert want["expert/switched"].sum() > 0
-    for k, v in want.items():
-        np.testing.assert_array_equal(now[k], v, err_msg=k)
+    differ = [k for k in now if not np.array_equal(now[k], want[k])]
+    assert not differ, f"differ from the recording: {differ}"
 
 
 if __name__ == "__main__":

@@ -24,16 +24,17 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from dataclasses import fields
 
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
-from rpgkit.motionlib import schedulers
+from rpgkit.motionlib import MotionState, schedulers
 from rpgkit.robot import load_robot
 from rpgkit.sim import MujocoCpuSim
-from rpgkit.tracking.frames import anchor_offsets, reference_frames
+from rpgkit.tracking.frames import align_motion_state, anchor_offsets
 from rpgkit.tracking.observations import ActorObsBuilder, CriticObsBuilder, RobotState, projected_gravity
 from rpgkit.tracking.rotations import quat_rotate_inverse
 from rpgkit.train import rewards as R
@@ -41,36 +42,14 @@ from rpgkit.train.config import TrainConfig
 from rpgkit.train.rpg import rpg_episode_steps, skill_durations
 from rpgkit.train.sampling import StartSampler
 
-# Every reward term the env computes (the keys ``RewardConfig.weights`` may use).
-REWARD_TERMS = (
-    *R.TRACKING_TERMS,
-    "joint_pos_limits",
-    "joint_vel_limits",
-    "torque_limits",
-    "feet_contact_forces",
-    "feet_air_time",
-    "feet_slip",
-    "torque",
-    "torque_diff",
-    "collision",
-    "termination",
-    "alive",
-)
-
-
 # Termination rules (``EnvConfig.termination``).
 TERMINATIONS = ("curriculum", "relative")
-
-# Terms the penalty curriculum scales (negative weights other than the termination penalty).
-PENALTY_TERMS = (
-    "joint_pos_limits",
-    "joint_vel_limits",
-    "torque_limits",
-    "feet_contact_forces",
-    "feet_slip",
-    "torque",
-    "torque_diff",
-    "collision",
+# The reward term names come from the term table (re-exported here for older imports).
+REWARD_TERMS, PENALTY_TERMS = R.REWARD_TERMS, R.PENALTY_TERMS
+# RobotState fields read from the sim (``last_actions`` is the env's own buffer).
+_SIM_STATE_FIELDS = (
+    "root_pos", "root_quat", "root_lin_vel", "root_ang_vel", "joint_pos", "joint_vel",
+    "body_pos", "body_quat", "body_lin_vel", "body_ang_vel",
 )
 
 
@@ -153,10 +132,20 @@ class TrackingEnv(VecEnv):
         self.critic_obs = CriticObsBuilder(r, N, cfg.obs, dev)
         rc = cfg.rewards
         self.sigma = R.AdaptiveSigma(M, rc.sigma0, rc.sigma_alpha, rc.adaptive_sigma, dev)
-        self.reward_terms = [k for k, w in rc.weights.items() if w != 0.0]
         unknown = sorted(set(rc.weights) - set(REWARD_TERMS))
         if unknown:
             raise RpgkitError(f"rewards.weights: unknown terms {unknown}; valid terms: {list(REWARD_TERMS)}")
+        # Terms with a weight, in the order the per-step sum adds them; the tracking terms are computed
+        # even at weight 0 (their sigmas adapt and the runner logs them), other zero-weight terms are skipped.
+        self.reward_terms = [k for k, w in rc.weights.items() if w != 0.0]
+        self._tracking_rows = [R.TERMS_BY_NAME[k] for k in rc.sigma0]
+        self._other_rows = [
+            R.TERMS_BY_NAME[k] for k in self.reward_terms if R.TERMS_BY_NAME[k].group not in (R.TRACKING, R.TERMINATION)
+        ]
+        self._penalty = {k for k in self.reward_terms if R.TERMS_BY_NAME[k].group == R.PENALTY}
+        self.reward_const = R.RewardConstants(
+            self.q_lower, self.q_upper, self.vel_limit, self.effort_limit, self.upper_ids, self.feet_ids, rc
+        )
         self.last_torque = torch.zeros(N, J, **f32)
         # Seconds spent per phase of ``step`` since the last ``pop_timing`` (benchmarks/train_throughput.py).
         self.timing: dict[str, float] = defaultdict(float)
@@ -183,14 +172,10 @@ class TrackingEnv(VecEnv):
         self.sim.step(targets.double().cpu().numpy())
         clock = self._tick("physics", clock)
         self.episode_length_buf += 1
-        state = self.robot_state()
+        state = self.robot_state()  # the one conversion of this step (rows that reset are refreshed below)
 
-        rew, terms = self._rewards(state)
         terminated = self._terminations(state)
-        rew = rew + self.dt * self.cfg.rewards.weights["termination"] * terminated.float()
-        if "termination" in self.episode_sums:
-            terms["termination"] = terminated.float()
-            self.episode_sums["termination"] += self.dt * self.cfg.rewards.weights["termination"] * terminated.float()
+        rew, terms = self._rewards(state, terminated)
         time_out = self.episode_length_buf >= self.max_episode_length
         failed = torch.nonzero(terminated).flatten()
         self.sampler.record_failures(self.motion_id[failed], self.ref_time[failed])
@@ -232,9 +217,10 @@ class TrackingEnv(VecEnv):
             self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
         if len(done_ids):
             self._reset(done_ids)
-        self._push()
+        pushed = self._push()
+        self._refresh_state(state, torch.cat([done_ids, pushed]) if len(pushed) else done_ids)
         clock = self._tick("resets", clock)
-        self._obs = self._compute_obs(done_ids)
+        self._obs = self._compute_obs(done_ids, state)
         self._tick("reference_observations", clock)
         return self._obs, rew, dones, extras
 
@@ -270,19 +256,34 @@ class TrackingEnv(VecEnv):
             last_actions=self.actions,
         )
 
+    def _refresh_state(self, state: RobotState, ids: torch.Tensor) -> None:
+        """Re-read worlds ``ids`` (reset or pushed since ``state`` was taken) into ``state``, in place."""
+        if len(ids) == 0:
+            return
+        s, rows = self.sim, ids.cpu().numpy()
+        for name in _SIM_STATE_FIELDS:
+            getattr(state, name)[ids] = torch.from_numpy(getattr(s, name)[rows]).to(self.device, torch.float32)
+
     def _reference(self):
-        # The robot is at reference time ``ref_time``; the policy is shown the frame it must reach after
-        # this control step (``ref_time + dt``) and the two after that.
-        return reference_frames(self.lib, self.motion_id, self.ref_time, self.dt, self.ref_yaw, self.ref_shift)
+        """``(ref, future)`` as ``rpgkit.tracking.frames.reference_frames`` gives them, from one query.
+
+        The robot is at reference time ``ref_time``; the policy is shown the frame it must reach after this
+        control step (``ref_time + dt``) and the two after that: one ``query_future`` at offsets 0, 1, 2 and
+        one re-anchoring, split into the frame and its future (the same numbers as two queries)."""
+        frames = self.lib.query_future(self.motion_id, self.ref_time + self.dt, steps=(0, 1, 2), dt=self.dt)
+        frames = align_motion_state(frames, self.ref_yaw, self.ref_shift)
+        ref = MotionState(**{f.name: getattr(frames, f.name)[:, 0].contiguous() for f in fields(frames)})
+        future = MotionState(**{f.name: getattr(frames, f.name)[:, 1:].contiguous() for f in fields(frames)})
+        return ref, future
 
     def _privileged(self) -> None:
         p = self.sim.params
         self.com_offset = torch.as_tensor(p.com_offset, dtype=torch.float32, device=self.device)
         self.mass_scale = torch.as_tensor(p.mass_scale, dtype=torch.float32, device=self.device)
 
-    def _compute_obs(self, reset_ids: torch.Tensor) -> TensorDict:
+    def _compute_obs(self, reset_ids: torch.Tensor, state: RobotState | None = None) -> TensorDict:
         self._ref, self._future = self._reference()
-        state = self.robot_state()
+        state = state if state is not None else self.robot_state()
         phase = self._ref.phase
         if len(reset_ids):
             self.actor_obs.reset(reset_ids, state, phase)
@@ -293,56 +294,45 @@ class TrackingEnv(VecEnv):
         return TensorDict({"policy": actor, "critic": critic}, batch_size=[self.num_envs], device=self.device)
 
     # ------------------------------------------------------------------ rewards / terminations
-    def _rewards(self, s: RobotState) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        ref, rc = self._ref, self.cfg.rewards
-        up, ft = self.upper_ids, self.feet_ids
-        errors = {
-            "joint_pos": R.err_joint_pos(s.joint_pos, ref.joint_pos),
-            "joint_vel": R.err_joint_vel(s.joint_vel, ref.joint_vel),
-            "body_pos": R.err_body_pos(s.body_pos, ref.body_pos),
-            "body_rot": R.err_body_rot(s.body_quat, ref.body_quat),
-            "body_vel": R.err_body_pos(s.body_lin_vel, ref.body_lin_vel),
-            "body_ang_vel": R.err_body_pos(s.body_ang_vel, ref.body_ang_vel),
-            "upper_body_pos": R.err_body_pos(s.body_pos[:, up], ref.body_pos[:, up]),
-            "feet_pos": R.err_body_pos(s.body_pos[:, ft], ref.body_pos[:, ft]),
-            "max_joint_pos": R.err_max_joint_pos(s.joint_pos, ref.joint_pos),
-        }
-        terms = self.sigma(self.skill, errors)
-        sim = self.sim
-        tau = torch.from_numpy(sim.joint_torque).to(self.device, torch.float32)
-        force = torch.from_numpy(sim.foot_force).to(self.device, torch.float32)
-        contact = torch.from_numpy(sim.foot_contact).to(self.device)
+    def _rewards(self, s: RobotState, terminated: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Per-step reward ``dt * sum_k w_k r_k`` over the term table's rows, and each term's value."""
+        rc, sim, dev = self.cfg.rewards, self.sim, self.device
+        tau = torch.from_numpy(sim.joint_torque).to(dev, torch.float32)
+        contact = torch.from_numpy(sim.foot_contact).to(dev)
         contact_filt = contact | self.last_contact
         first_contact = (self.air_time > 0) & contact_filt
         self.air_time += self.dt
-        terms.update(
-            {
-                "joint_pos_limits": R.joint_pos_limits(
-                    s.joint_pos, self.q_lower, self.q_upper, rc.soft_joint_pos_limit
-                ),
-                "joint_vel_limits": R.joint_vel_limits(s.joint_vel, self.vel_limit, rc.soft_joint_vel_limit),
-                "torque_limits": R.torque_limits(tau, self.effort_limit, rc.soft_torque_limit),
-                "feet_contact_forces": R.feet_contact_forces(force, rc.max_contact_force),
-                "feet_air_time": R.feet_air_time(first_contact, self.air_time, rc.air_time_target),
-                "feet_slip": R.feet_slip(s.body_lin_vel[:, ft], force, rc.slip_force_threshold),
-                "torque": R.torque_l2(tau),
-                "torque_diff": R.torque_l2(tau - self.last_torque),
-                "collision": torch.from_numpy(sim.collision).to(self.device, torch.float32),
-                "alive": torch.ones(self.num_envs, device=self.device),
-            }
+        ctx = R.RewardContext(
+            state=s,
+            ref=self._ref,
+            const=self.reward_const,
+            torque=tau,
+            last_torque=self.last_torque,
+            foot_force=torch.from_numpy(sim.foot_force).to(dev, torch.float32),
+            first_contact=first_contact,
+            air_time=self.air_time,
+            collision=torch.from_numpy(sim.collision).to(dev, torch.float32),
+            terminated=terminated,
         )
+        terms = self.sigma(self.skill, {t.name: t.fn(ctx) for t in self._tracking_rows})
+        terms.update({t.name: t.fn(ctx) for t in self._other_rows})
         self.air_time *= ~contact_filt
         self.last_contact = contact
         self.last_torque = tau
-        total = torch.zeros(self.num_envs, device=self.device)
+        total = torch.zeros(self.num_envs, device=dev)
         for k in self.reward_terms:
             if k == "termination":
                 continue
             r = self.dt * rc.weights[k] * terms[k]
-            if k in PENALTY_TERMS:
+            if k in self._penalty:
                 r = r * self.penalty_scale
             self.episode_sums[k] += r
             total += r
+        if "termination" in self.episode_sums:  # added last, once the other terms are summed
+            terms["termination"] = R.termination_term(ctx)
+            r = self.dt * rc.weights["termination"] * terms["termination"]
+            self.episode_sums["termination"] += r
+            total = total + r
         return total, terms
 
     def _terminations(self, s: RobotState) -> torch.Tensor:
@@ -461,19 +451,22 @@ class TrackingEnv(VecEnv):
         lo, hi = self.cfg.domain_rand.push_interval_s
         self.next_push[ids] = lo + (hi - lo) * torch.rand(len(ids), generator=self.gen, device=self.device)
 
-    def _push(self) -> None:
+    def _push(self) -> torch.Tensor:
+        """Push the worlds whose push is due; returns their ids."""
         dr = self.cfg.domain_rand
+        none = torch.zeros(0, dtype=torch.long, device=self.device)
         if not (self.cfg.env.push and dr.enabled and dr.push_max_lin_vel > 0):
-            return
+            return none
         due = self.episode_length_buf.float() * self.dt >= self.next_push
         if not due.any():
-            return
+            return none
         ids = torch.nonzero(due).flatten()
         v = torch.zeros(len(ids), 3)
         v[:, :2] = (2 * torch.rand(len(ids), 2, generator=self.gen, device=self.device) - 1) * dr.push_max_lin_vel
         self.sim.push(ids.cpu().numpy(), v.double().numpy())
         lo, hi = dr.push_interval_s
         self.next_push[ids] += lo + (hi - lo) * torch.rand(len(ids), generator=self.gen, device=self.device)
+        return ids
 
     def close(self) -> None:
         self.sim.close()
