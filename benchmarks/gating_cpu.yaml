@@ -6,12 +6,14 @@
 # through the variance that falls add to the returns).
 num_envs: 128
 save_interval: 25
-critic_hidden_dims: [256, 128, 64]
-reward_weights:
-  torque_diff: -5.0e-4
-# A wider logit noise and a looser trust region: with a 719-input gate, Adam's smallest useful steps
-# already move the logits by ~0.05, which at std 0.5 exceeds the experts' desired_kl of 0.01 and pins
-# the adaptive learning rate at its floor.
-init_noise_std: 1.0
-desired_kl: 0.05
-num_learning_epochs: 3
+rewards:
+  weights:
+    torque_diff: -5.0e-4
+ppo:
+  critic_hidden_dims: [256, 128, 64]
+  # A wider logit noise and a looser trust region: with a 719-input gate, Adam's smallest useful steps
+  # already move the logits by ~0.05, which at std 0.5 exceeds the experts' desired_kl of 0.01 and pins
+  # the adaptive learning rate at its floor.
+  init_noise_std: 1.0
+  desired_kl: 0.05
+  num_learning_epochs: 3

@@ -31,8 +31,9 @@ REPO = Path(__file__).resolve().parents[1]
 def evaluate(run: Path, strategy: str, steps: int, num_envs: int, seed: int) -> dict:
     import dataclasses
 
-    from rpgkit.policy.gating import read_bundle
-    from rpgkit.train.gating_runner import GatingConfig, GatingRunner, _mix, build_gating_env
+    from rpgkit.policy.gating import mix_expert_actions, read_bundle
+    from rpgkit.train.gate_env import GateEnv
+    from rpgkit.train.gating_runner import GatingConfig, build_gating_env
     from rpgkit.train.rewards import TRACKING_TERMS
 
     saved = yaml.safe_load((run / "config.yaml").read_text())
@@ -41,17 +42,17 @@ def evaluate(run: Path, strategy: str, steps: int, num_envs: int, seed: int) -> 
     if strategy == "gate":
         pol.gate.load_state_dict(read_bundle(run / "gating" / "latest.pt")["gate_state_dict"])
     pol.eval()
-    helper = GatingRunner(env, pol, cfg, run / "_eval_unused", ckpts, motions, log=False)  # gate/task obs, task term
+    helper = GateEnv(env, pol, cfg.task_reward_weight)  # the task-ID term (the env itself is stepped directly)
     torch.manual_seed(seed)
     M = pol.num_experts
-    w_track = torch.tensor([cfg.reward_weights[k] for k in TRACKING_TERMS])
+    w_track = torch.tensor([cfg.rewards.weights[k] for k in TRACKING_TERMS])
     tot = env_tot = track = 0.0
     falls = 0
     obs = env.get_observations()
     t0 = time.perf_counter()
     with torch.no_grad():
         for _ in range(steps):
-            g = helper.gate_obs(obs)
+            g = torch.cat([obs["policy"], pol.task_onehot(env.skill)], dim=-1)
             c = pol.task_onehot(env.skill)
             if strategy == "uniform":
                 w = torch.full((g.shape[0], 2, M), 1.0 / M)
@@ -59,7 +60,8 @@ def evaluate(run: Path, strategy: str, steps: int, num_envs: int, seed: int) -> 
                 w = torch.stack([c, c], dim=1)
             else:
                 w = pol.gate(g)
-            obs, rew, dones, extras = env.step(_mix(pol.expert_actions(g), w, pol))
+            a = mix_expert_actions(pol.expert_actions(g), w, pol.upper_ids, pol.lower_ids)
+            obs, rew, dones, extras = env.step(a)
             r_task = helper.task_reward(w)
             tot += float((rew + r_task).mean())
             env_tot += float(rew.mean())

@@ -47,6 +47,12 @@ CONFIGS: dict[str, tuple[dict, int]] = {
     "overlap, physics 2 threads": (dict(fused_adam=True, overlap=True), 2),
 }
 
+# name -> GatingConfig.ppo overrides (the gate's rsl-rl PPO; fused Adam is its default)
+GATING_CONFIGS: dict[str, dict] = {
+    "gating (train gating, 4 frozen experts)": {},
+    "gating, overlap": {"overlap": True},
+}
+
 
 # ---------------------------------------------------------------------------- machine load
 def _cpu_seconds_of_others(own: set[int]) -> float:
@@ -145,14 +151,13 @@ def _median_phases(rows: list[dict]) -> dict:
     return {k: statistics.median(r.get(k, 0.0) for r in rows) for k in keys}
 
 
-def measure_gating(worlds: int, iterations: int, threads: int) -> dict:
-    from rpgkit.train.gating_runner import GatingConfig, build_gating_env
+def measure_gating(name: str, ppo: dict, worlds: int, iterations: int, threads: int) -> dict:
+    """Real ``GatingRunner`` iterations over the committed experts (``ppo``: GatingConfig.ppo overrides)."""
+    from rpgkit.train.gating_runner import GatingConfig, GatingRunner, build_gating_env
 
-    cfg = GatingConfig(num_envs=worlds, save_interval=10**6)
-    built = build_gating_env(GATE_EXPERTS, cfg)
-    env, policy, cks, motions = built[:4]
-    from rpgkit.train.gating_runner import GatingRunner
-
+    d = {"num_envs": worlds, "save_interval": 10**6, **({"ppo": ppo} if ppo else {})}
+    cfg = GatingConfig.from_dict(d)
+    env, policy, cks, motions = build_gating_env(GATE_EXPERTS, cfg)[:4]
     with tempfile.TemporaryDirectory() as tmp:
         runner = GatingRunner(env, policy, cfg, tmp, cks, motions, log=False)
         runner.learn(2)
@@ -161,14 +166,19 @@ def measure_gating(worlds: int, iterations: int, threads: int) -> dict:
         with LoadProbe() as lp:
             t0, s0 = time.perf_counter(), runner.env_steps
             runner.learn(iterations)
-            rates = [(runner.env_steps - s0) / (time.perf_counter() - t0)]  # the gating runner logs no timings
+            total = (runner.env_steps - s0) / (time.perf_counter() - t0)
+        phases = getattr(runner, "timings", [])[-iterations:]  # the former gating runner kept no timings
     env.close()
+    rates = [p["env_steps"] / p["wall_s"] for p in phases] or [total]
     med = statistics.median(rates)
     return {
-        "name": "gating (train gating, 4 frozen experts)",
+        "name": name,
+        "ppo": ppo,
         "physics_limit": limit,
         "env_steps_per_s": med,
         "ratio": med / limit,
+        "iterations": iterations,
+        "phases_s_per_iteration": _median_phases(phases) if phases else {},
         "others_cores": max(lp.others, lp_limit.others),
         "loadavg": lp.loadavg,
         "contended": max(lp.others, lp_limit.others) > 0.15,
@@ -181,6 +191,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--iterations", type=int, default=6)
     ap.add_argument("--worlds", type=int, default=256)
+    ap.add_argument("--gate-worlds", type=int, default=128)
     ap.add_argument("--only", default="", help="comma-separated config names (substring match), 'gating'")
     ap.add_argument("--out", default=str(REPO / "benchmarks/results/train_throughput.json"))
     args = ap.parse_args()
@@ -198,8 +209,10 @@ def main() -> int:
         r = measure_experts(name, ppo, threads, args.worlds, args.iterations, lib)
         results.append(r)
         _print(r)
-    if not picks or "gating" in picks:
-        r = measure_gating(128, args.iterations, 2)
+    for name, ppo in GATING_CONFIGS.items():
+        if picks and not any(p in name for p in picks):
+            continue
+        r = measure_gating(name, ppo, args.gate_worlds, args.iterations, 2)
         results.append(r)
         _print(r)
     base = next((r for r in results if r["name"].startswith("before")), None)

@@ -47,18 +47,11 @@ def expert_run(tmp_path_factory, robot23):
     return root
 
 
-def _cfg(**kw) -> GatingConfig:
-    base = dict(
-        num_envs=4,
-        iterations=2,
-        num_steps_per_env=8,
-        num_mini_batches=2,
-        num_learning_epochs=2,
-        gate_hidden_dims=(32,),
-        critic_hidden_dims=(32,),
-        save_interval=1,
-    )
-    return GatingConfig(**{**base, **kw})
+def _cfg(ppo: dict | None = None, **kw) -> GatingConfig:
+    cfg = GatingConfig.from_dict({"num_envs": 4, "iterations": 2, "save_interval": 1, **kw})
+    small = dict(num_steps_per_env=8, num_mini_batches=2, num_learning_epochs=2, actor_hidden_dims=(32,),
+                 critic_hidden_dims=(32,))
+    return cfg.replace(ppo=replace(cfg.ppo, **{**small, **(ppo or {})}))
 
 
 def test_gating_trains_only_the_gate_and_resumes(expert_run, tmp_path):
@@ -120,8 +113,12 @@ def test_gating_over_a_committed_expert_run(expert_run, tmp_path):
 
 def test_gating_config_and_errors(expert_run, tmp_path):
     assert GATING_REWARD_WEIGHTS["torque_diff"] == -0.5 and GATING_REWARD_WEIGHTS["body_pos"] == 0.6
-    with pytest.raises(RpgkitError, match="unknown terms"):
+    with pytest.raises(RpgkitError, match=r"unknown names \['smoothness'\]"):
         GatingConfig.from_dict({"reward_weights": {"smoothness": 1.0}})
+    with pytest.raises(RpgkitError, match=r"gating config.rewards.weights: unknown names \['smoothness'\]"):
+        GatingConfig.from_dict({"rewards": {"weights": {"smoothness": 1.0}}})
+    with pytest.raises(RpgkitError, match="valid fields: .*desired_kl"):
+        GatingConfig.from_dict({"ppo": {"kl": 0.1}})
     with pytest.raises(RpgkitError, match="valid fields"):
         GatingConfig.from_dict({"gate_size": 3})
     with pytest.raises(RpgkitError, match="has no expert"):
@@ -129,3 +126,98 @@ def test_gating_config_and_errors(expert_run, tmp_path):
     with pytest.raises(RpgkitError, match="no config.yaml"):
         train_gating(tmp_path, tmp_path / "y", _cfg(), log=False)
     assert np.isclose(GatingConfig().smooth_coef, 0.1)
+
+
+def test_old_flat_gating_configs_still_load():
+    """Run folders and YAMLs written before GatingConfig nested PPOConfig / RewardConfig (flat fields)."""
+    saved = yaml.safe_load((REPO / "runs/rpg_gate_stand/config.yaml").read_text())["gating"]
+    cfg = GatingConfig.from_dict(saved, "runs/rpg_gate_stand/config.yaml")
+    assert cfg.num_envs == 128 and cfg.iterations == 1000 and cfg.smooth_coef == 0.1
+    assert cfg.ppo.actor_hidden_dims == (256, 128) and cfg.ppo.critic_hidden_dims == (256, 128, 64)
+    assert cfg.ppo.init_noise_std == 1.0 and cfg.ppo.desired_kl == 0.05 and cfg.ppo.num_learning_epochs == 3
+    assert cfg.ppo.learning_rate == 3e-4 and cfg.ppo.entropy_coef == 0.0
+    assert cfg.rewards.weights["torque_diff"] == -5e-4 and cfg.rewards.weights["body_pos"] == 0.6
+    # the nested form round-trips, and a partial nested mapping keeps the gate's own PPO defaults
+    assert GatingConfig.from_dict(cfg.to_dict()) == cfg
+    partial = GatingConfig.from_dict({"ppo": {"learning_rate": 1e-3}})
+    assert partial.ppo.learning_rate == 1e-3 and partial.ppo.init_noise_std == 0.5 and partial.ppo.entropy_coef == 0
+    assert partial.rewards.weights == GATING_REWARD_WEIGHTS
+    bench = GatingConfig.from_yaml(REPO / "benchmarks/gating_cpu.yaml")
+    assert bench.ppo.critic_hidden_dims == (256, 128, 64) and bench.rewards.weights["torque_diff"] == -5e-4
+
+
+def test_batched_experts_match_each_expert(robot23):
+    from rpgkit.policy.checkpoint import ExpertPolicy
+    from rpgkit.policy.gating import GatedPolicy
+    from rpgkit.train.gate_env import BatchedExperts
+
+    cks = [expert_checkpoint(s, i, robot23) for i, s in enumerate(("a", "b", "c"))]
+    for i, ck in enumerate(cks):  # non-trivial observation normalizers
+        g = torch.Generator().manual_seed(i)
+        sd = ck["actor_state_dict"]
+        sd["obs_normalizer._mean"] = torch.randn(sd["obs_normalizer._mean"].shape, generator=g)
+        sd["obs_normalizer._std"] = 0.5 + torch.rand(sd["obs_normalizer._std"].shape, generator=g)
+    pol = GatedPolicy([ExpertPolicy(c) for c in cks])
+    obs = torch.randn(17, pol.obs_dim, generator=torch.Generator().manual_seed(5))
+    want = pol.expert_actions(obs)
+    got = BatchedExperts(pol)(obs)
+    assert got.shape == (17, 3, 23)
+    torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5)
+    assert not torch.allclose(want[:, 0], want[:, 1])  # different experts, so the stacking order matters
+
+
+def test_smoothness_loss_is_the_mean_weight_change_of_samples_with_a_predecessor():
+    from tensordict import TensorDict
+
+    from rpgkit.train.gating_runner import GateModel, SmoothnessLoss
+
+    g = torch.Generator().manual_seed(0)
+    D, M, B = 6, 3, 5
+    obs = TensorDict({"gate": torch.randn(B, D + M, generator=g), "gate_prev": torch.randn(B, D + M, generator=g),
+                      "prev_ok": torch.tensor([[1.0], [1.0], [0.0], [1.0], [0.0]])}, batch_size=[B])
+    actor = GateModel(obs, D, M, (16,), "elu", 0.5)
+    with torch.no_grad():
+        actor.mlp[-1].weight.normal_(generator=g)  # not the uniform start, so the weights differ per input
+        actor.obs_normalizer._mean.normal_(generator=g)
+    actor(obs, stochastic_output=True)
+
+    class Batch:
+        observations = obs
+
+    loss = SmoothnessLoss(0.1).compute_loss(actor, Batch, B)
+    w, w_prev = actor.weights(obs["gate"]), actor.weights(obs["gate_prev"])
+    per = ((w - w_prev) ** 2).sum((-1, -2))
+    torch.testing.assert_close(loss, per[[0, 1, 3]].mean())
+    assert loss.requires_grad and float(loss.detach()) > 0
+    # what the bundle stores computes the same weights
+    from rpgkit.policy.gating import GatingNetwork
+
+    gate = GatingNetwork(D + M, M, (16,))
+    actor.to_gate(gate)
+    torch.testing.assert_close(gate(obs["gate"]), w)
+
+
+def test_gating_trains_with_overlap_and_old_runs_resume(expert_run, tmp_path):
+    """ppo.overlap: frozen copies collect while PPO learns; a run of the former runner's format resumes."""
+    runner = train_gating(expert_run, tmp_path / "ov", _cfg(ppo={"overlap": True}), log=False)
+    assert runner.iteration == 2 and float(runner.policy.gate.mlp[-1].weight.abs().sum()) > 0
+    row = list(csv.DictReader((tmp_path / "ov" / "metrics.csv").open()))[-1]
+    assert float(row["smooth_loss"]) >= 0 and float(row["learn_s"]) > 0
+    # rewrite its latest.pt as the former runner wrote it (own PPO state), then resume it
+    from rpgkit.policy.gating import read_bundle
+
+    latest = tmp_path / "ov" / "gating" / "latest.pt"
+    b = read_bundle(latest)
+    st = b["training_state"]
+    actor_sd, critic_sd = st.pop("actor_state_dict"), st.pop("critic_state_dict")
+    st.pop("format")
+    mean = actor_sd["obs_normalizer._mean"][0]
+    st["log_std"] = actor_sd["distribution.log_std_param"]
+    st["gate_norm"] = (mean, actor_sd["obs_normalizer._var"][0], 1000.0)
+    st["critic_norm"] = (critic_sd["obs_normalizer._mean"][0], critic_sd["obs_normalizer._var"][0], 1000.0)
+    st["critic_state_dict"] = {k[len("mlp."):]: v for k, v in critic_sd.items() if k.startswith("mlp.")}
+    b.pop("_path")
+    torch.save(b, latest)
+    again = train_gating(expert_run, tmp_path / "ov", _cfg(iterations=1, ppo={"overlap": True}), resume=True,
+                         log=False)
+    assert again.iteration == 3

@@ -78,3 +78,19 @@ def test_paper_weights_are_the_defaults():
     assert w["body_pos"] == 2.0 and w["upper_body_pos"] == 4.0 and w["termination"] == -300.0
     assert w["feet_slip"] == -3.0 and w["collision"] == -30.0 and w["alive"] == 0.8 and w["torque"] == -1e-6
     assert set(R.TRACKING_TERMS) <= set(w) and not math.isnan(sum(w.values()))
+
+
+def test_names_weights_and_sigmas_all_come_from_the_term_table():
+    rows = R.REWARD_TABLE
+    assert R.REWARD_TERMS == tuple(t.name for t in rows) and len(set(R.REWARD_TERMS)) == len(rows)
+    assert R.RewardConfig().weights == {t.name: t.expert_weight for t in rows}
+    assert R.GATING_REWARD_WEIGHTS == {t.name: t.gating_weight for t in rows}
+    assert R.TRACKING_TERMS == tuple(R.RewardConfig().sigma0) == tuple(t.name for t in rows if t.sigma0 is not None)
+    assert all((t.group == R.TRACKING) == (t.sigma0 is not None) for t in rows)
+    assert set(R.PENALTY_TERMS) == {t.name for t in rows if t.group == R.PENALTY}
+    # penalties are the negative weights besides the termination penalty (the curriculum scales them)
+    assert all(t.expert_weight <= 0 and t.gating_weight < 0 for t in rows if t.group == R.PENALTY)
+    assert [t.name for t in rows if t.group == R.TERMINATION] == ["termination"]
+    from rpgkit.train.env import PENALTY_TERMS, REWARD_TERMS
+
+    assert REWARD_TERMS == R.REWARD_TERMS and PENALTY_TERMS == R.PENALTY_TERMS

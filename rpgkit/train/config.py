@@ -21,7 +21,7 @@ import yaml
 from rpgkit.errors import RpgkitError
 from rpgkit.sim.randomization import DomainRandConfig
 from rpgkit.tracking.observations import ObsConfig
-from rpgkit.train.rewards import RewardConfig
+from rpgkit.train.rewards import RewardConfig, gating_weights
 from rpgkit.train.sampling import StartSamplingConfig
 
 
@@ -176,16 +176,93 @@ class TrainConfig:
 
     @staticmethod
     def from_yaml(path: str | Path) -> TrainConfig:
-        path = Path(path)
-        if not path.is_file():
-            raise RpgkitError(f"config file {path} not found")
-        data = yaml.safe_load(path.read_text()) or {}
-        if not isinstance(data, dict):
-            raise RpgkitError(f"{path}: expected a mapping of config fields, got {type(data).__name__}")
-        return _from_dict(TrainConfig, data, str(path))
+        return TrainConfig.from_dict(_read_yaml(path), str(path))
 
     def replace(self, **changes) -> TrainConfig:
         return dataclasses.replace(self, **changes)
+
+
+# The gate's PPO: the experts' settings except the exploration noise (on the 2N logits), no entropy bonus,
+# a smaller learning rate, and the light gate MLP as the actor.
+GATING_PPO = PPOConfig(actor_hidden_dims=(256, 128), init_noise_std=0.5, entropy_coef=0.0, learning_rate=3e-4)
+
+
+@dataclass(frozen=True)
+class GatingConfig:
+    """Gating training settings (``rpgkit train gating``).
+
+    Attributes:
+        num_envs, iterations, seed, device, save_interval, torch_threads: as ``TrainConfig``.
+        smooth_coef: temporal smoothness regularizer on the weights (loss coefficient; the paper gives none).
+        task_reward_weight: weight of the task-ID term (paper w^g 2.0), per second like the others.
+        ppo: rsl-rl PPO settings of the gate (:data:`GATING_PPO`): ``actor_hidden_dims`` are the gate MLP's
+            widths, ``init_noise_std`` the initial std of the exploration noise on the gate's logits (PPO's
+            action is the 2N logits; the executed weights are their per-half softmax, so the robot only
+            ever sees blends of expert actions, never joint-space noise); ``overlap`` / ``fused_adam`` as
+            for the experts.
+        rewards: the gating env's reward (weights: the paper's w^g column of the term table).
+    """
+
+    num_envs: int = 64
+    iterations: int = 200
+    seed: int = 0
+    device: str = "cpu"
+    save_interval: int = 25
+    torch_threads: int = 1
+    smooth_coef: float = 0.1
+    task_reward_weight: float = 2.0
+    ppo: PPOConfig = field(default_factory=lambda: GATING_PPO)
+    rewards: RewardConfig = field(default_factory=lambda: RewardConfig(weights=gating_weights()))
+
+    def to_dict(self) -> dict:
+        return _to_plain(dataclasses.asdict(self))
+
+    @staticmethod
+    def from_dict(d: dict, where: str = "gating config") -> GatingConfig:
+        return _from_dict(GatingConfig, nest_flat_gating_fields(d), where)
+
+    @staticmethod
+    def from_yaml(path: str | Path) -> GatingConfig:
+        return GatingConfig.from_dict(_read_yaml(path), str(path))
+
+    def replace(self, **changes) -> GatingConfig:
+        return dataclasses.replace(self, **changes)
+
+
+# Fields the first GatingConfig kept flat (run folders written before it nested PPOConfig / RewardConfig).
+_FLAT_GATING_PPO_FIELDS = (
+    "critic_hidden_dims", "init_noise_std", "num_steps_per_env", "num_learning_epochs", "num_mini_batches",
+    "clip_param", "gamma", "lam", "value_loss_coef", "entropy_coef", "learning_rate", "max_grad_norm", "desired_kl",
+)
+
+
+def nest_flat_gating_fields(d: dict) -> dict:
+    """Map an old, flat gating config (``runs/rpg_gate_stand/config.yaml``) onto the nested fields:
+    the PPO fields into ``ppo``, ``gate_hidden_dims`` to ``ppo.actor_hidden_dims``, ``reward_weights`` to
+    ``rewards.weights``. A nested mapping is returned unchanged; nested values win over flat ones."""
+    flat = {k: d[k] for k in (*_FLAT_GATING_PPO_FIELDS, "gate_hidden_dims", "reward_weights") if k in d}
+    if not flat:
+        return d
+    out = {k: v for k, v in d.items() if k not in flat}
+    ppo = {k: v for k, v in flat.items() if k in _FLAT_GATING_PPO_FIELDS}
+    if "gate_hidden_dims" in flat:
+        ppo["actor_hidden_dims"] = flat["gate_hidden_dims"]
+    out["ppo"] = {**ppo, **(d.get("ppo") or {})}
+    if "reward_weights" in flat:
+        rewards = dict(d.get("rewards") or {})
+        rewards["weights"] = {**flat["reward_weights"], **rewards.get("weights", {})}
+        out["rewards"] = rewards
+    return out
+
+
+def _read_yaml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise RpgkitError(f"config file {path} not found")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise RpgkitError(f"{path}: expected a mapping of config fields, got {type(data).__name__}")
+    return data
 
 
 def _to_plain(x):
@@ -196,18 +273,23 @@ def _to_plain(x):
     return x
 
 
-def _from_dict(cls, data: dict, where: str):
-    """Build dataclass ``cls`` from a (partial) mapping; unknown keys are an error listing valid ones."""
+def _from_dict(cls, data: dict, where: str, base=None):
+    """Build dataclass ``cls`` from a (partial) mapping; unknown keys are an error listing valid ones.
+
+    Fields the mapping leaves out keep their value in ``base`` (default ``cls()``), nested configs included,
+    so a config whose nested defaults differ from the nested class's own (``GatingConfig.ppo``) loads right.
+    """
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
+    base = cls() if base is None else base
     kwargs = {}
     for key, value in data.items():
         if key not in names:
             raise RpgkitError(f"{where}: unknown field {key!r} in {cls.__name__}; valid fields: {sorted(names)}")
         hint = hints[key]
-        default = getattr(cls(), key)
+        default = getattr(base, key)
         if dataclasses.is_dataclass(hint) and isinstance(value, dict):
-            kwargs[key] = _from_dict(hint, value, f"{where}.{key}")
+            kwargs[key] = _from_dict(hint, value, f"{where}.{key}", default)
         elif isinstance(default, dict) and isinstance(value, dict):
             unknown = set(value) - set(default)
             if unknown:
@@ -217,4 +299,4 @@ def _from_dict(cls, data: dict, where: str):
             kwargs[key] = tuple(value)
         else:
             kwargs[key] = value
-    return cls(**kwargs)
+    return dataclasses.replace(base, **kwargs)

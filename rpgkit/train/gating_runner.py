@@ -1,22 +1,23 @@
-"""Training the RPG gate: asymmetric PPO over frozen experts, RPG randomization on, reward w^g.
+"""Training the RPG gate with rsl-rl-lib's PPO over frozen experts, RPG randomization on, reward w^g.
 
-The tracking env (``rpgkit.train.env.TrackingEnv``) runs exactly as for the experts, RPG transitions
-and time jumps included; its ``skill`` buffer is the commanded task ``c_t``. Every control step:
+The tracking env (``rpgkit.train.env.TrackingEnv``) runs exactly as for the experts, RPG transitions and
+time jumps included; its ``skill`` buffer is the commanded task ``c_t``. :class:`~rpgkit.train.gate_env.GateEnv`
+wraps it as an rsl-rl ``VecEnv`` whose action is the gate's 2N logits (experts and mixing inside), so
+the gate is an ordinary rsl-rl actor:
 
-1. every expert acts on the 715-value observation (no gradients; cached for the update);
-2. the gate maps ``[S_t, c_t]`` to logits (2, N); PPO's action is the logits sampled from
-   ``N(logits, diag(sigma^2))`` (learned ``sigma``, 2N), the executed weights ``w_t`` are their
-   per-half softmax and the robot gets the blend ``a^g`` (deterministic at deployment: softmax of the
-   mean logits);
-3. the env steps and returns the expert reward terms weighted with the paper's ``w^g`` column
-   (:data:`GATING_REWARD_WEIGHTS`, with ``torque_diff`` ``||tau_t - tau_{t-1}||^2`` at -0.5); the runner
-   adds the task-ID term ``2.0 * exp(-||c_hat_t - c_t||^2)`` with ``c_hat_t = (w^u_t + w^l_t) / 2``
-   (the gate's own task estimate; the paper leaves ``c_t`` vs ``c_t^r`` undefined, this is our reading).
+1. the actor (:class:`GateModel`, the gate MLP over ``[S_t, c_t]``) gives logits (2N); PPO's action is
+   the logits sampled from ``N(logits, diag(sigma^2))`` (learned ``sigma``, 2N); the executed weights
+   ``w_t`` are their per-half softmax and the robot gets the blend ``a^g`` (deterministic at deployment:
+   softmax of the mean logits);
+2. the reward is the env's terms weighted with the paper's ``w^g`` column plus the task-ID term;
+3. rsl-rl's PPO (clipped surrogate, clipped value loss, GAE with time-out bootstrapping, adaptive learning
+   rate from the KL, observation normalizers) updates the gate, ``sigma`` and the critic
+   (``[critic obs 836, c_t] -> value``, asymmetric). The temporal smoothness regularizer
+   ``smooth_coef * mean ||w(S_t) - w(S_{t-1})||^2`` over consecutive steps of the same episode is added
+   to every minibatch's loss through rsl-rl's auxiliary-loss slot (:class:`SmoothnessLoss`, :class:`GatePPO`).
 
-PPO (clipped surrogate, clipped value loss, GAE, adaptive learning rate from the KL) updates only the
-gate, the logit ``sigma`` and the critic (``[critic obs 836, c_t] -> value``, asymmetric). The loss adds the
-temporal smoothness regularizer ``smooth_coef * mean ||w(S_t) - w(S_{t-1})||^2`` over consecutive
-steps of the same episode (``smooth_coef`` = 0.1 by default; the paper gives no value).
+With ``ppo.overlap`` the next rollout is collected by frozen copies of gate and critic while PPO updates
+the live ones in a second thread (a one-iteration policy lag, as the experts' runner).
 
 Run folder: ``config.yaml``, ``gating/model_<iter>.pt`` + ``gating/latest.pt`` (each a loadable
 bundle: gate + experts + reference motions + training state for ``--resume``), ``metrics.csv``, ``tb/``.
@@ -24,152 +25,131 @@ bundle: gate + experts + reference motions + training state for ``--resume``), `
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import os
 import time
-import typing
-from dataclasses import dataclass, field
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import numpy as np
 import torch
 import yaml
+from rsl_rl.algorithms import PPO
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import EmpiricalNormalization
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
 from torch import nn
 
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
+from rpgkit.train.config import GatingConfig
+from rpgkit.train.gate_env import GateEnv
+from rpgkit.train.rewards import GATING_REWARD_WEIGHTS
 from rpgkit.train.run_log import RunLog
 
-# The paper's reward table, column w^g, in the env's term names. feet_air_time keeps the env's
-# sign convention (a reward for long aerial phases, see rpgkit.train.rewards).
-GATING_REWARD_WEIGHTS: dict[str, float] = {
-    "joint_pos": 0.3,
-    "joint_vel": 0.3,
-    "body_pos": 0.6,
-    "body_rot": 0.2,
-    "body_vel": 0.2,
-    "body_ang_vel": 0.1,
-    "upper_body_pos": 0.2,
-    "feet_pos": 0.6,
-    "max_joint_pos": 1.0,
-    "joint_pos_limits": -5.0,
-    "joint_vel_limits": -3.0,
-    "torque_limits": -4.0,
-    "feet_contact_forces": -1e-2,
-    "feet_air_time": 1.0,
-    "feet_slip": -2.0,
-    "torque": -1e-6,
-    "torque_diff": -0.5,
-    "collision": -20.0,
-    "termination": -300.0,
-    "alive": 0.8,
-}
+__all__ = ["GATING_REWARD_WEIGHTS", "GateModel", "GatePPO", "GatingConfig", "GatingRunner", "SmoothnessLoss",
+           "build_gating_env", "train_gating"]
 
 
-@dataclass(frozen=True)
-class GatingConfig:
-    """Gating training settings (PPO values as the experts' unless noted).
+class GateModel(MLPModel):
+    """The gate as an rsl-rl actor: MLP over ``[S_t, c_t]`` -> 2N logits with a Gaussian head (log-std).
 
-    Attributes:
-        num_envs, iterations, seed, device, save_interval, torch_threads: as ``TrainConfig``.
-        gate_hidden_dims: gate MLP widths; critic_hidden_dims: critic MLP widths.
-        init_noise_std: initial std of the exploration noise on the gate's logits (PPO's action is the
-            2N logits; the executed weights are their per-half softmax, so the robot only ever sees
-            blends of expert actions, never joint-space noise).
-        smooth_coef: temporal smoothness regularizer on the weights (loss coefficient).
-        task_reward_weight: weight of the task-ID term (paper w^g 2.0), per second like the others.
-        reward_weights: w^g of the env's terms (defaults :data:`GATING_REWARD_WEIGHTS`).
+    Only the expert observation ``S_t`` is normalized (running statistics), the task one-hot passes as is;
+    the last layer starts at zero (uniform weights, no expert favoured a priori). :meth:`to_gate` writes
+    the weights into the bundle's :class:`~rpgkit.policy.gating.GatingNetwork`.
     """
 
-    num_envs: int = 64
-    iterations: int = 200
-    seed: int = 0
-    device: str = "cpu"
-    save_interval: int = 25
-    torch_threads: int = 1
-    gate_hidden_dims: tuple[int, ...] = (256, 128)
-    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
-    init_noise_std: float = 0.5
-    smooth_coef: float = 0.1
-    task_reward_weight: float = 2.0
-    reward_weights: dict[str, float] = field(default_factory=lambda: dict(GATING_REWARD_WEIGHTS))
-    num_steps_per_env: int = 24
-    num_learning_epochs: int = 5
-    num_mini_batches: int = 4
-    clip_param: float = 0.2
-    gamma: float = 0.99
-    lam: float = 0.95
-    value_loss_coef: float = 1.0
-    entropy_coef: float = 0.0
-    learning_rate: float = 3e-4
-    max_grad_norm: float = 1.0
-    desired_kl: float = 0.01
+    def __init__(self, obs: TensorDict, obs_dim: int, num_experts: int, hidden_dims, activation: str,
+                 init_std: float) -> None:
+        super().__init__(obs, {"actor": ["gate"]}, "actor", 2 * num_experts, hidden_dims=list(hidden_dims),
+                         activation=activation, obs_normalization=False,
+                         distribution_cfg={"class_name": "GaussianDistribution", "init_std": init_std,
+                                           "std_type": "log"})
+        self.expert_obs_dim, self.num_experts = obs_dim, num_experts
+        self.obs_normalization = True
+        self.obs_normalizer = EmpiricalNormalization(obs_dim)
+        nn.init.zeros_(self.mlp[-1].weight)
+        nn.init.zeros_(self.mlp[-1].bias)
 
-    def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+    def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
+        return self.normalize(obs["gate"])
 
-    @staticmethod
-    def from_dict(d: dict, where: str = "gating config") -> GatingConfig:
-        names = {f.name for f in dataclasses.fields(GatingConfig)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise RpgkitError(f"{where}: unknown fields {unknown}; valid fields: {sorted(names)}")
-        hints = typing.get_type_hints(GatingConfig)
-        kw = {}
-        for k, v in d.items():
-            if k == "reward_weights":
-                bad = sorted(set(v) - set(GATING_REWARD_WEIGHTS))
-                if bad:
-                    raise RpgkitError(
-                        f"{where}.reward_weights: unknown terms {bad}; valid: {sorted(GATING_REWARD_WEIGHTS)}"
-                    )
-                v = {**GATING_REWARD_WEIGHTS, **v}
-            elif "tuple" in str(hints[k]) and isinstance(v, list):
-                v = tuple(v)
-            kw[k] = v
-        return GatingConfig(**kw)
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        d = self.expert_obs_dim
+        return torch.cat([self.obs_normalizer(x[..., :d]), x[..., d:]], dim=-1)
 
-    @staticmethod
-    def from_yaml(path: str | os.PathLike) -> GatingConfig:
-        path = Path(path)
-        if not path.is_file():
-            raise RpgkitError(f"gating config {path} not found")
-        data = yaml.safe_load(path.read_text()) or {}
-        if not isinstance(data, dict):
-            raise RpgkitError(f"{path}: expected a mapping of GatingConfig fields")
-        return GatingConfig.from_dict(data, str(path))
+    def update_normalization(self, obs: TensorDict) -> None:
+        self.obs_normalizer.update(obs["gate"][..., : self.expert_obs_dim])
 
-
-class RunningNorm:
-    """Running mean / std of a stream of (B, D) batches (parallel-variance update)."""
-
-    def __init__(self, dim: int, device) -> None:
-        self.mean = torch.zeros(dim, device=device)
-        self.var = torch.ones(dim, device=device)
-        self.count = 1e-4
-
-    def update(self, x: torch.Tensor) -> None:
-        b = x.shape[0]
-        bm, bv = x.mean(0), x.var(0, unbiased=False)
-        delta, tot = bm - self.mean, self.count + b
-        self.mean = self.mean + delta * b / tot
-        self.var = (self.var * self.count + bv * b + delta**2 * self.count * b / tot) / tot
-        self.count = tot
+    def weights(self, gate_obs: torch.Tensor) -> torch.Tensor:
+        """(B, 2, N) softmax weights of the mean logits of raw gate inputs (B, obs_dim + N)."""
+        return torch.softmax(self.mlp(self.normalize(gate_obs)).view(-1, 2, self.num_experts), dim=-1)
 
     @property
-    def std(self) -> torch.Tensor:
-        return self.var.clamp(min=1e-4).sqrt()
+    def logit_std(self) -> torch.Tensor:
+        return self.distribution.log_std_param.detach().exp()
+
+    def to_gate(self, gate: GatingNetwork) -> None:
+        """Copy weights and normalization into ``gate`` (same widths), the bundle's format."""
+        d = self.expert_obs_dim
+        with torch.no_grad():
+            gate.mlp.load_state_dict(self.mlp.state_dict())
+            gate.in_mean.zero_()
+            gate.in_std.fill_(1.0)
+            gate.in_mean[:d] = self.obs_normalizer.mean
+            gate.in_std[:d] = self.obs_normalizer.std + self.obs_normalizer.eps
 
 
-def _mlp(in_dim: int, out_dim: int, hidden) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    last = in_dim
-    for h in hidden:
-        layers += [nn.Linear(last, h), nn.ELU()]
-        last = h
-    layers.append(nn.Linear(last, out_dim))
-    return nn.Sequential(*layers)
+class SmoothnessLoss:
+    """The temporal smoothness regularizer, in the slot rsl-rl's PPO gives its symmetry extension.
+
+    rsl-rl 5.5.1's ``PPO.update`` calls ``augment_batch`` (nothing to augment here) and adds
+    ``mirror_loss_coeff * compute_loss(actor, batch, n)`` to each minibatch's loss when ``use_mirror_loss``;
+    its mean comes back as the ``symmetry`` loss (logged as ``smooth_loss``).
+    """
+
+    def __init__(self, coef: float) -> None:
+        self.mirror_loss_coeff = coef
+        self.use_mirror_loss = coef != 0.0
+
+    def augment_batch(self, batch, original_batch_size: int) -> None:
+        pass
+
+    def compute_loss(self, actor: GateModel, batch, original_batch_size: int) -> torch.Tensor:
+        """``mean ||w(S_t) - w(S_{t-1})||^2`` over the minibatch's samples that have a predecessor."""
+        o = batch.observations
+        w = torch.softmax(actor.output_mean.view(-1, 2, actor.num_experts), dim=-1)
+        w_prev = actor.weights(o["gate_prev"])
+        ok = o["prev_ok"].squeeze(-1)
+        return (((w - w_prev) ** 2).sum((-1, -2)) * ok).sum() / ok.sum().clamp(min=1.0)
+
+
+class GatePPO(PPO):
+    """rsl-rl's PPO with the smoothness loss (:class:`SmoothnessLoss`) and, optionally, fused Adam."""
+
+    def __init__(self, actor, critic, smooth_coef: float, fused_adam: bool, **kwargs) -> None:
+        super().__init__(actor, critic, None, **kwargs)
+        self.symmetry = SmoothnessLoss(smooth_coef)
+        if fused_adam:  # one kernel per step instead of a loop over parameter tensors
+            params = [p for g in self.optimizer.param_groups for p in g["params"]]
+            self.optimizer = torch.optim.Adam(params, lr=self.learning_rate, fused=True)
+
+
+class _Collector:
+    """rsl-rl's own acting, transition and return code (``PPO.act``, ``process_env_step``,
+    ``compute_returns``), run by the given actor and critic into the given storage: the live models, or
+    frozen copies while the live ones learn (overlap)."""
+
+    act = PPO.act
+    process_env_step = PPO.process_env_step
+    compute_returns = PPO.compute_returns
+
+    def __init__(self, actor, critic, storage: RolloutStorage, gamma: float, lam: float) -> None:
+        self.actor, self.critic, self.storage, self.gamma, self.lam = actor, critic, storage, gamma, lam
+        self.device = storage.device
+        self.transition = RolloutStorage.Transition()
+        self.rnd = None
+        self.normalize_advantage_per_mini_batch = False
 
 
 class GatingRunner:
@@ -190,54 +170,103 @@ class GatingRunner:
         self.env, self.policy, self.cfg, self.run_dir, self.log = env, policy, cfg, Path(run_dir), log
         self.expert_checkpoints, self.motions = expert_checkpoints, motions
         self.device = cfg.device
+        pc = cfg.ppo
         torch.manual_seed(cfg.seed)
         torch.set_num_threads(cfg.torch_threads)
-        obs = env.get_observations()
+        self.gate_env = GateEnv(env, policy, cfg.task_reward_weight)
+        obs = self.gate_env.get_observations()
         self.M, self.J = policy.num_experts, env.num_actions
-        self.critic_dim = obs["critic"].shape[-1] + self.M
-        self.critic = _mlp(self.critic_dim, 1, cfg.critic_hidden_dims).to(self.device)
-        self.log_std = nn.Parameter(torch.full((2 * self.M,), float(np.log(cfg.init_noise_std)), device=self.device))
-        self.gate_norm = RunningNorm(policy.obs_dim, self.device)
-        self.critic_norm = RunningNorm(self.critic_dim, self.device)
-        self.params = [*policy.gate.parameters(), self.log_std, *self.critic.parameters()]
-        self.opt = torch.optim.Adam(self.params, lr=cfg.learning_rate)
-        self.lr = cfg.learning_rate
+        actor = GateModel(obs, policy.obs_dim, self.M, pc.actor_hidden_dims, pc.activation, pc.init_noise_std)
+        critic = MLPModel(obs, {"critic": ["critic"]}, "critic", 1, hidden_dims=list(pc.critic_hidden_dims),
+                          activation=pc.activation, obs_normalization=pc.obs_normalization)
+        self.alg = GatePPO(
+            actor, critic, cfg.smooth_coef, pc.fused_adam,
+            num_learning_epochs=pc.num_learning_epochs, num_mini_batches=pc.num_mini_batches,
+            clip_param=pc.clip_param, gamma=pc.gamma, lam=pc.lam, value_loss_coef=pc.value_loss_coef,
+            entropy_coef=pc.entropy_coef, learning_rate=pc.learning_rate, max_grad_norm=pc.max_grad_norm,
+            schedule=pc.schedule, desired_kl=pc.desired_kl, device=self.device,
+            use_mixed_precision=pc.mixed_precision,
+        )
+        if tuple(policy.gate.hidden_dims) != tuple(pc.actor_hidden_dims):
+            raise RpgkitError(f"gate widths {policy.gate.hidden_dims} differ from ppo.actor_hidden_dims "
+                              f"{tuple(pc.actor_hidden_dims)}")
+        # Two storages: with overlap one fills while PPO learns from the other.
+        self._storages = [RolloutStorage("rl", env.num_envs, pc.num_steps_per_env, obs, [2 * self.M], self.device)
+                          for _ in range(2 if pc.overlap else 1)]
+        # Frozen copies act while the live models learn (made before any forward pass: a module that has
+        # run one with autograd cannot be deep-copied).
+        self._frozen = (copy.deepcopy(actor), copy.deepcopy(critic)) if pc.overlap else None
         self.iteration, self.env_steps, self.wall_s = 0, 0, 0.0
-        self._prev_gate_obs: torch.Tensor | None = None
+        self.timings: list[dict] = []
         self._log = RunLog(self.run_dir, tb_prefix="gating/")
         self._ep_len = float("nan")
         # Where the experts and motions came from (stored in config.yaml for evaluation scripts).
         self.sources: dict[str, str] = {}
+        self.sync_gate()
 
     # ------------------------------------------------------------------ pieces
-    def gate_obs(self, obs) -> torch.Tensor:
-        return torch.cat([obs["policy"], self.policy.task_onehot(self.env.skill)], dim=-1)
+    @property
+    def actor(self) -> GateModel:
+        return self.alg.actor
 
-    def critic_obs(self, obs) -> torch.Tensor:
-        return torch.cat([obs["critic"], self.policy.task_onehot(self.env.skill)], dim=-1)
+    def sync_gate(self) -> None:
+        """Write the actor's weights into ``policy.gate`` (what the bundle stores and deployment runs)."""
+        self.actor.to_gate(self.policy.gate)
 
-    def _sync_gate_norm(self) -> None:
-        g = self.policy.gate
-        g.in_mean[: self.policy.obs_dim] = self.gate_norm.mean
-        g.in_std[: self.policy.obs_dim] = self.gate_norm.std
-
-    def value(self, c: torch.Tensor) -> torch.Tensor:
-        return self.critic((c - self.critic_norm.mean) / self.critic_norm.std).squeeze(-1)
-
-    def task_reward(self, w: torch.Tensor) -> torch.Tensor:
-        """Per-step task-ID reward: ``dt * w_task * exp(-||c_hat - c||^2)``, ``c_hat`` = mean of both halves."""
-        c_hat = 0.5 * (w[:, 0] + w[:, 1])
-        c = self.policy.task_onehot(self.env.skill)
-        return self.env.dt * self.cfg.task_reward_weight * torch.exp(-((c_hat - c) ** 2).sum(-1))
+    def _frozen_models(self):
+        actor, critic = self._frozen
+        actor.load_state_dict(self.alg.actor.state_dict())
+        critic.load_state_dict(self.alg.critic.state_dict())
+        actor.eval(), critic.eval()
+        return actor, critic
 
     # ------------------------------------------------------------------ loop
+    @torch.no_grad()
+    def _collect(self, storage: RolloutStorage, actor, critic) -> dict:
+        """One rollout of ``ppo.num_steps_per_env`` steps into ``storage`` (returns and advantages included)."""
+        cfg, genv, env = self.cfg, self.gate_env, self.env
+        T, N, M = cfg.ppo.num_steps_per_env, env.num_envs, self.M
+        col = _Collector(actor, critic, storage, cfg.ppo.gamma, cfg.ppo.lam)
+        t0 = time.perf_counter()
+        obs = genv.get_observations()
+        weights = torch.zeros(T, N, 2, M, device=self.device)
+        task = torch.zeros(T, N, dtype=torch.long, device=self.device)
+        task_rew = torch.zeros(T, N, device=self.device)
+        term_sums: dict[str, float] = {}
+        policy_s = 0.0
+        for t in range(T):
+            task[t] = env.skill
+            tp = time.perf_counter()
+            z = col.act(obs)
+            policy_s += time.perf_counter() - tp
+            obs, rew, dones, extras = genv.step(z)
+            col.process_env_step(obs, rew, dones, extras)
+            weights[t], task_rew[t] = extras["weights"], extras["task_reward"]
+            for k, val in extras.get("reward_terms", {}).items():  # per-step weighted share of each term
+                wk = cfg.rewards.weights.get(k, 0.0)
+                term_sums[k] = term_sums.get(k, 0.0) + float(val.mean()) * wk * env.dt / T
+            if "episode" in extras and "length" in extras["episode"]:
+                self._ep_len = float(extras["episode"]["length"])
+        col.compute_returns(obs)
+        self.env_steps += T * N
+        return {"weights": weights, "task": task, "task_rew": task_rew, "term_sums": term_sums,
+                "rewards": storage.rewards.squeeze(-1).clone(), "dones": storage.dones.squeeze(-1).float().clone(),
+                "collect_s": time.perf_counter() - t0, "policy_s": policy_s, "storage": storage}
+
+    def _learn_from(self, rollout: dict) -> dict:
+        t1 = time.perf_counter()
+        self.alg.storage = rollout["storage"]
+        self.alg.train_mode()
+        out = self.alg.update()  # ends with the normalizer update from this rollout and clears the storage
+        rollout["learn_s"] = time.perf_counter() - t1
+        return {"surrogate_loss": out["surrogate"], "value_loss": out["value"], "smooth_loss": out["symmetry"],
+                "entropy": out["entropy"]}
+
     def learn(self, iterations: int) -> None:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        cfg, env, pol = self.cfg, self.env, self.policy
-        T, N, M, J = cfg.num_steps_per_env, env.num_envs, self.M, self.J
+        cfg, pc = self.cfg, self.cfg.ppo
         self._open_logs()
-        obs = env.get_observations()
         progress = Progress(
             TextColumn("[bold]gating iter {task.completed:.0f}/{task.total:.0f}"),
             BarColumn(),
@@ -245,98 +274,35 @@ class GatingRunner:
             TextColumn("{task.description}"),
             disable=not self.log,
         )
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gate-update") if pc.overlap else None
+        live = (self.alg.actor, self.alg.critic)
         with progress:
             bar = progress.add_task("", total=self.iteration + iterations, completed=self.iteration)
+            rollout = None
+            if pc.overlap and iterations > 0:
+                rollout = self._collect(self._storages[0], *self._frozen_models())
             for _ in range(iterations):
                 t0 = time.perf_counter()
-                gdim = pol.obs_dim + M
-                buf = {
-                    "gate_obs": torch.zeros(T, N, gdim),
-                    "prev_obs": torch.zeros(T, N, gdim),
-                    "prev_ok": torch.zeros(T, N),
-                    "critic_obs": torch.zeros(T, N, self.critic_dim),
-                    "expert_actions": torch.zeros(T, N, M, J),
-                    "actions": torch.zeros(T, N, 2 * M),  # sampled gate logits
-                    "logp": torch.zeros(T, N),
-                    "mu": torch.zeros(T, N, 2 * M),
-                    "values": torch.zeros(T, N),
-                    "rewards": torch.zeros(T, N),
-                    "dones": torch.zeros(T, N),
-                    "weights": torch.zeros(T, N, 2, M),
-                    "task_rew": torch.zeros(T, N),
-                }
-                term_sums: dict[str, float] = {}
-                for t in range(T):
-                    g, c = self.gate_obs(obs), self.critic_obs(obs)
-                    with torch.no_grad():
-                        ea = pol.expert_actions(g)
-                        mu = pol.gate.logits(g).flatten(1)  # (N, 2M): explore in the gate's logit space
-                        std = self.log_std.exp()
-                        z = mu + std * torch.randn_like(mu)
-                        logp = torch.distributions.Normal(mu, std).log_prob(z).sum(-1)
-                        w = torch.softmax(z.view(-1, 2, M), dim=-1)  # the blend actually executed
-                        a = _mix(ea, w, pol)
-                        v = self.value(c)
-                    prev = self._prev_gate_obs
-                    buf["prev_obs"][t] = g if prev is None else prev
-                    buf["prev_ok"][t] = 0.0 if prev is None else 1.0
-                    buf["gate_obs"][t], buf["critic_obs"][t], buf["expert_actions"][t] = g, c, ea
-                    buf["actions"][t], buf["logp"][t], buf["values"][t], buf["weights"][t] = z, logp, v, w
-                    buf["mu"][t] = mu
-                    obs, rew, dones, extras = env.step(a)
-                    r_task = self.task_reward(w)
-                    time_outs = extras["time_outs"].float()
-                    # time-outs are not failures: bootstrap with the value (rsl-rl's rule)
-                    buf["rewards"][t] = rew + r_task + cfg.gamma * v * time_outs
-                    buf["task_rew"][t] = r_task
-                    for k, val in extras.get("reward_terms", {}).items():  # per-step weighted share of each term
-                        wk = cfg.reward_weights.get(k, 0.0)
-                        term_sums[k] = term_sums.get(k, 0.0) + float(val.mean()) * wk * env.dt / T
-                    buf["dones"][t] = dones.float()
-                    # the next step's predecessor, unless this world was reset
-                    self._prev_gate_obs = torch.where(dones[:, None], self.gate_obs(obs), g)
-                    if "episode" in extras and "length" in extras["episode"]:
-                        self._ep_len = float(extras["episode"]["length"])
-                with torch.no_grad():
-                    last_v = self.value(self.critic_obs(obs))
-                returns, adv = self._gae(buf["rewards"], buf["values"], buf["dones"], last_v)
-                collect_s = time.perf_counter() - t0
-                losses = self._update(buf, returns, adv)
-                # Normalizer statistics change only between iterations, so the log-probabilities of a
-                # rollout and of its update are computed under the same input normalization.
-                self.gate_norm.update(buf["gate_obs"][..., : pol.obs_dim].flatten(0, 1))
-                self.critic_norm.update(buf["critic_obs"].flatten(0, 1))
-                self._sync_gate_norm()
+                if pc.overlap:
+                    frozen = self._frozen_models()
+                    pending = pool.submit(self._learn_from, rollout)
+                    free = self._storages[1] if rollout["storage"] is self._storages[0] else self._storages[0]
+                    next_rollout = self._collect(free, *frozen)
+                    losses = pending.result()
+                else:
+                    rollout = self._collect(self._storages[0], *live)
+                    losses = self._learn_from(rollout)
+                self.sync_gate()
                 self.iteration += 1
-                self.env_steps += T * N
                 it_s = time.perf_counter() - t0
                 self.wall_s += it_s
-                w = buf["weights"]
-                row = {
-                    "iteration": self.iteration,
-                    "env_steps": self.env_steps,
-                    "wall_s": round(self.wall_s, 2),
-                    "env_steps_per_s": T * N / it_s,
-                    "collect_s": collect_s,
-                    "mean_reward": float(buf["rewards"].mean()),
-                    "mean_task_reward": float(buf["task_rew"].mean()),
-                    "mean_episode_length": self._ep_len,
-                    "dones": float(buf["dones"].sum()),
-                    "weight_change": float((w[1:] - w[:-1]).square().sum((-1, -2)).mean()),
-                    "logit_std": float(self.log_std.detach().exp().mean()),
-                    "penalty_scale": float(self.env.penalty_scale),
-                    "body_dist_limit": float(self.env.body_dist_limit),
-                    **{f"r/{k}": v for k, v in term_sums.items()},
-                    "learning_rate": self.lr,
-                    **losses,
-                }
-                task = buf["gate_obs"][..., pol.obs_dim :].argmax(-1)
-                for m, s in enumerate(pol.skills):  # how much the commanded skill's own expert is used
-                    sel = task == m
-                    if sel.any():
-                        row[f"{s}/w_upper_own"] = float(w[..., 0, m][sel].mean())
-                        row[f"{s}/w_lower_own"] = float(w[..., 1, m][sel].mean())
-                self._write_row(row)
+                row = self._metrics(rollout, losses, it_s)
+                self._log.append(row, self.iteration)
+                self.timings.append({"wall_s": it_s, "env_steps": pc.num_steps_per_env * self.env.num_envs,
+                                     **self.env.pop_timing(),
+                                     **{k: rollout[k] for k in ("collect_s", "learn_s", "policy_s")}})
+                if pc.overlap:
+                    rollout = next_rollout
                 progress.update(
                     bar,
                     completed=self.iteration,
@@ -347,78 +313,39 @@ class GatingRunner:
                 )
                 if self.iteration % cfg.save_interval == 0:
                     self.save()
+        if pool is not None:
+            pool.shutdown()
         self.save()
         self._log.flush()
 
-    def _gae(self, rewards, values, dones, last_values):
-        cfg = self.cfg
-        adv = torch.zeros_like(rewards)
-        running = torch.zeros_like(last_values)
-        for t in reversed(range(rewards.shape[0])):
-            next_v = last_values if t == rewards.shape[0] - 1 else values[t + 1]
-            keep = 1.0 - dones[t]
-            delta = rewards[t] + keep * cfg.gamma * next_v - values[t]
-            running = delta + keep * cfg.gamma * cfg.lam * running
-            adv[t] = running
-        return adv + values, adv
-
-    def _update(self, buf: dict, returns: torch.Tensor, adv: torch.Tensor) -> dict:
-        cfg, pol = self.cfg, self.policy
-        flat = {k: v.flatten(0, 1) for k, v in buf.items()}
-        ret, adv = returns.flatten(), adv.flatten()
-        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-        n = ret.shape[0]
-        mb = n // cfg.num_mini_batches
-        buf_std_old = self.log_std.detach().exp().clone()
-        stats = {"surrogate_loss": 0.0, "value_loss": 0.0, "smooth_loss": 0.0, "kl": 0.0}
-        count = 0
-        for _ in range(cfg.num_learning_epochs):
-            perm = torch.randperm(n)
-            for i in range(cfg.num_mini_batches):
-                idx = perm[i * mb : (i + 1) * mb]
-                g = flat["gate_obs"][idx]
-                mu = pol.gate.logits(g)
-                w = torch.softmax(mu, dim=-1)
-                mu = mu.flatten(1)
-                std = self.log_std.exp().expand_as(mu)
-                dist = torch.distributions.Normal(mu, std)
-                logp = dist.log_prob(flat["actions"][idx]).sum(-1)
-                ratio = torch.exp(logp - flat["logp"][idx])
-                a = adv[idx]
-                surrogate = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip_param, 1 + cfg.clip_param) * a).mean()
-                v = self.value(flat["critic_obs"][idx])
-                v_old = flat["values"][idx]
-                v_clip = v_old + (v - v_old).clamp(-cfg.clip_param, cfg.clip_param)
-                value_loss = torch.max((v - ret[idx]) ** 2, (v_clip - ret[idx]) ** 2).mean()
-                ok = flat["prev_ok"][idx]
-                w_prev = pol.gate(flat["prev_obs"][idx])
-                smooth = (((w - w_prev) ** 2).sum((-1, -2)) * ok).sum() / ok.sum().clamp(min=1.0)
-                entropy = dist.entropy().sum(-1).mean()
-                loss = (
-                    surrogate + cfg.value_loss_coef * value_loss - cfg.entropy_coef * entropy + cfg.smooth_coef * smooth
-                )
-                self.opt.zero_grad()
-                loss.backward()
-                # clip actor and critic separately: the value loss must not shrink the gate's step
-                nn.utils.clip_grad_norm_([*pol.gate.parameters(), self.log_std], cfg.max_grad_norm)
-                nn.utils.clip_grad_norm_(list(self.critic.parameters()), cfg.max_grad_norm)
-                self.opt.step()
-                with torch.no_grad():  # analytic KL(old || new) of the diagonal Gaussians, as rsl-rl
-                    mu_old, s_old = flat["mu"][idx], buf_std_old
-                    kl = torch.log(std / s_old) + (s_old**2 + (mu_old - mu) ** 2) / (2 * std**2) - 0.5
-                    kl = kl.sum(-1).mean().item()
-                if kl > 2.0 * cfg.desired_kl:
-                    self.lr = max(1e-5, self.lr / 1.5)
-                elif 0.0 < kl < 0.5 * cfg.desired_kl:
-                    self.lr = min(1e-2, self.lr * 1.5)
-                for group in self.opt.param_groups:
-                    group["lr"] = self.lr
-                stats["surrogate_loss"] += surrogate.item()
-                stats["value_loss"] += value_loss.item()
-                stats["smooth_loss"] += smooth.item()
-                stats["kl"] += kl
-                count += 1
-        return {k: v / max(count, 1) for k, v in stats.items()}
+    def _metrics(self, r: dict, losses: dict, it_s: float) -> dict:
+        T, N = r["rewards"].shape
+        w = r["weights"]
+        row = {
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "wall_s": round(self.wall_s, 2),
+            "env_steps_per_s": T * N / it_s,
+            "collect_s": r["collect_s"],
+            "learn_s": r.get("learn_s", float("nan")),
+            "mean_reward": float(r["rewards"].mean()),
+            "mean_task_reward": float(r["task_rew"].mean()),
+            "mean_episode_length": self._ep_len,
+            "dones": float(r["dones"].sum()),
+            "weight_change": float((w[1:] - w[:-1]).square().sum((-1, -2)).mean()),
+            "logit_std": float(self.actor.logit_std.mean()),
+            "penalty_scale": float(self.env.penalty_scale),
+            "body_dist_limit": float(self.env.body_dist_limit),
+            **{f"r/{k}": v for k, v in r["term_sums"].items()},
+            "learning_rate": self.alg.learning_rate,
+            **losses,
+        }
+        for m, s in enumerate(self.policy.skills):  # how much the commanded skill's own expert is used
+            sel = r["task"] == m
+            if sel.any():
+                row[f"{s}/w_upper_own"] = float(w[..., 0, m][sel].mean())
+                row[f"{s}/w_lower_own"] = float(w[..., 1, m][sel].mean())
+        return row
 
     # ------------------------------------------------------------------ logs and checkpoints
     def _open_logs(self) -> None:
@@ -433,20 +360,14 @@ class GatingRunner:
             }
         )
 
-    def _write_row(self, row: dict) -> None:
-        self._log.append(row, self.iteration)
-
     def training_state(self) -> dict:
         return {
+            "format": "rsl_rl_ppo",
             "iteration": self.iteration,
             "env_steps": self.env_steps,
             "wall_s": self.wall_s,
-            "critic_state_dict": self.critic.state_dict(),
-            "log_std": self.log_std.detach().clone(),
-            "optimizer_state_dict": self.opt.state_dict(),
-            "learning_rate": self.lr,
-            "gate_norm": (self.gate_norm.mean, self.gate_norm.var, self.gate_norm.count),
-            "critic_norm": (self.critic_norm.mean, self.critic_norm.var, self.critic_norm.count),
+            **self.alg.save(),  # actor (gate + std + normalizer), critic, optimizer
+            "learning_rate": self.alg.learning_rate,
             # the env's curricula (termination distance, penalty scale) continue where they were
             "env_curriculum": self.env.curriculum_state(),
             "torch_rng": torch.get_rng_state(),
@@ -456,6 +377,7 @@ class GatingRunner:
         }
 
     def save(self) -> Path:
+        self.sync_gate()
         d = self.run_dir / "gating"
         extra = {"training_state": self.training_state(), "iteration": self.iteration}
         save_gated_bundle(d / f"model_{self.iteration}.pt", self.policy, self.expert_checkpoints, self.motions, extra)
@@ -467,14 +389,13 @@ class GatingRunner:
     def resume(self) -> None:
         b = read_bundle(self.run_dir / "gating" / "latest.pt")
         st = b["training_state"]
-        self.policy.gate.load_state_dict(b["gate_state_dict"])
-        self.critic.load_state_dict(st["critic_state_dict"])
-        with torch.no_grad():
-            self.log_std.copy_(st["log_std"])
-        self.opt.load_state_dict(st["optimizer_state_dict"])
-        self.lr = st["learning_rate"]
-        self.gate_norm.mean, self.gate_norm.var, self.gate_norm.count = st["gate_norm"]
-        self.critic_norm.mean, self.critic_norm.var, self.critic_norm.count = st["critic_norm"]
+        if st.get("format") == "rsl_rl_ppo":
+            self.alg.load(st, None, strict=True)
+        else:  # written by the runner's own PPO before rsl-rl trained the gate
+            self._load_own_ppo_state(b["gate_state_dict"], st)
+        self.alg.learning_rate = st["learning_rate"]
+        for group in self.alg.optimizer.param_groups:
+            group["lr"] = self.alg.learning_rate
         self.iteration, self.env_steps, self.wall_s = st["iteration"], st["env_steps"], st["wall_s"]
         cur = st.get("env_curriculum")  # absent in bundles written before it was saved
         if cur is not None:
@@ -482,12 +403,22 @@ class GatingRunner:
         torch.set_rng_state(st["torch_rng"])
         self.env.gen.set_state(st["env_rng"])
         self.env.sim.rng.bit_generator.state = st["sim_rng"]
+        self.sync_gate()
 
-
-def _mix(expert_actions, w, pol: GatedPolicy):
-    from rpgkit.policy.gating import mix_expert_actions
-
-    return mix_expert_actions(expert_actions, w, pol.upper_ids, pol.lower_ids)
+    def _load_own_ppo_state(self, gate_state: dict, st: dict) -> None:
+        """Continue a run of the former runner: gate MLP, logit std, critic and both normalizers carry over
+        (their running statistics as count-weighted mean/var); Adam's moments restart."""
+        actor, critic = self.alg.actor, self.alg.critic
+        with torch.no_grad():
+            actor.mlp.load_state_dict({k[len("mlp."):]: v for k, v in gate_state.items() if k.startswith("mlp.")})
+            actor.distribution.log_std_param.copy_(st["log_std"])
+            critic.mlp.load_state_dict(st["critic_state_dict"])
+            for norm, (mean, var, count) in ((actor.obs_normalizer, st["gate_norm"]),
+                                             (critic.obs_normalizer, st["critic_norm"])):
+                norm._mean.copy_(mean[None])
+                norm._var.copy_(var[None])
+                norm._std.copy_(var.sqrt()[None])
+                norm.count.fill_(int(count))
 
 
 def train_gating(
@@ -529,9 +460,9 @@ def train_gating(
 
 def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=None, skills: list[str] | None = None):
     """``(env, policy, expert_checkpoints, motions, motions_source)`` for gating over the experts of
-    ``experts_dir``: the experts' tracking env (their TrainConfig with ``cfg``'s worlds, seed and w^g reward
-    weights) over the clips of ``skills`` (default: every skill with both an expert and a motion, in the
-    motions' order), a fresh :class:`GatedPolicy` (uniform gate), and where the clips came from
+    ``experts_dir``: the experts' tracking env (their TrainConfig with ``cfg``'s worlds, seed and rewards,
+    by default the w^g column) over the clips of ``skills`` (default: every skill with both an expert and a
+    motion, in the motions' order), a fresh :class:`GatedPolicy` (uniform gate), and where the clips came from
     (``motions``, else the expert run's stored ``motions``)."""
     from rpgkit.motionlib import MotionLib
     from rpgkit.policy.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
@@ -568,13 +499,13 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     ]
     policy = GatedPolicy(
         [ExpertPolicy(c) for c in ckpts],
-        GatingNetwork(ExpertPolicy(ckpts[0]).obs_dim + len(order), len(order), cfg.gate_hidden_dims),
+        GatingNetwork(ExpertPolicy(ckpts[0]).obs_dim + len(order), len(order), cfg.ppo.actor_hidden_dims),
     )
     tcfg = tcfg.replace(
         num_envs=cfg.num_envs,
         seed=cfg.seed,
         device=cfg.device,
-        rewards=dataclasses.replace(tcfg.rewards, weights=dict(cfg.reward_weights)),
+        rewards=cfg.rewards,
     )
     env = TrackingEnv(lib, tcfg)
     if env.obs_layout["policy"] != [tuple(x) for x in policy.obs_layout["policy"]]:
