@@ -200,7 +200,7 @@ def test_smoothness_loss_is_the_mean_weight_change_of_samples_with_a_predecessor
 def test_gating_trains_with_overlap_and_old_runs_resume(expert_run, tmp_path):
     """ppo.overlap: frozen copies collect while PPO learns; a run of the former runner's format resumes."""
     runner = train_gating(expert_run, tmp_path / "ov", _cfg(ppo={"overlap": True}), log=False)
-    assert runner.iteration == 2 and float(runner.policy.gate.mlp[-1].weight.abs().sum()) > 0
+    assert runner.iteration == 2 and float(runner.policy.gate.mlp[-1].weight.detach().abs().sum()) > 0
     row = list(csv.DictReader((tmp_path / "ov" / "metrics.csv").open()))[-1]
     assert float(row["smooth_loss"]) >= 0 and float(row["learn_s"]) > 0
     # rewrite its latest.pt as the former runner wrote it (own PPO state), then resume it
