@@ -107,10 +107,14 @@ def test_asap_expert_tracks_its_clip_without_falling(rpgkit_data, skill):
     assert not r.fell
     assert r.time[-1] == pytest.approx(clip.duration, abs=0.02)
     m = tracking_metrics(r)
-    print(skill, {k: round(v, 2) for k, v in m.items()})
-    assert m["success"] == 1.0
+    print(skill, {k: v if v is None else round(v, 3) for k, v in m.items()})
+    # Table I success: it finished the clip and kept the reference (torso/end-effector error's 0.5 s
+    # mean <= 0.3 m; measured 0.15 m kick, 0.12 m jump).
+    assert m["success"] == 1.0 and m["lost_tracking"] == 0.0
+    # ASAP's own metric on these rollouts (anchors/training.md §11): 63-67 mm global, 43-47 mm root-relative.
+    assert 50.0 < m["E_gmpbpe"] < 80.0 and 35.0 < m["E_mpbpe"] < 60.0
     # Not tracking perfectly (see benchmarks/results/eval_asap_tracking.md), but following the clip:
-    assert m["E_rootpe"] < 250.0 and m["E_rootre"] < 35.0
+    assert m["E_rootpe"] < 0.25 and m["E_rootre"] < 35.0
     # The joints the clip moves most follow it in time (measured: mean r = 0.75 for both clips) ...
     moving = np.argsort(-np.ptp(r.ref_joint_pos, axis=0))[:6]
     corr = [np.corrcoef(r.joint_pos[:, j], r.ref_joint_pos[:, j])[0, 1] for j in moving]

@@ -110,7 +110,7 @@ def test_gate_weights_are_recorded_and_plotted(tmp_path):
     w = r.arrays["gate_weights"]
     assert w.shape == (r.num_steps, 4)
     assert w[0, 0] == 0.8 and w[-1, 1] == 0.8 and w[-1, 3] == 1.0
-    ev = Evaluation(["stand", "jump"], Sim2SimConfig(), 1, 0, {}, {}, {}, {},
+    ev = Evaluation(["stand", "jump"], Sim2SimConfig(), 1, 0, {}, {}, {},
                     {("gate", "transition", "stand", "jump", 0): r})
     paths = write_plots(ev, tmp_path)
     assert [p.name for p in paths] == ["transition_gate_stand_to_jump.png", "gating_gate_stand_to_jump.png"]

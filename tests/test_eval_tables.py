@@ -18,10 +18,12 @@ from rpgkit.robot import load_robot
 
 TINY = {
     "tracking": {
-        "baseline": {"jump": {"E_mpjpe": 149.2, "E_mpjae": 3.46, "E_mpjve": 16.9, "E_rootpe": 152.1,
-                              "E_rootre": 1.52, "E_rootve": 2.9, "success": 1.0}},
-        "RPG": {"jump": {"E_mpjpe": 159.4, "E_mpjae": 3.82, "E_mpjve": 18.2, "E_rootpe": 138.7,
-                         "E_rootre": 1.39, "E_rootve": 3.3, "success": 1.0}},
+        "baseline": {"jump": {"E_mpjpe": 0.1492, "E_mpjae": 34.6, "E_mpjve": 1.6895, "E_rootpe": 0.1521,
+                              "E_rootre": 1.52, "E_rootve": 0.2915, "E_gmpbpe": 152.1, "E_mpbpe": 61.0,
+                              "success": 1.0}},
+        "RPG": {"jump": {"E_mpjpe": 0.1594, "E_mpjae": 38.2, "E_mpjve": 1.8231, "E_rootpe": 0.1387,
+                         "E_rootre": 1.39, "E_rootve": 0.3342, "E_gmpbpe": 138.7, "E_mpbpe": 64.0,
+                         "success": 0.0}},
     },
     "success": {"baseline": {"jump": {"jump": 0.25, "kick": 0.05}}, "RPG": {"jump": {"jump": 0.70, "kick": 0.75}}},
     "smoothness": {"baseline": {"jump": {"jump": 1.852, "kick": 1.7633}}, "RPG": {"jump": {"jump": 1.5235,
@@ -39,13 +41,20 @@ def _text(table) -> str:
 def test_tracking_table_layout_and_best_values():
     text = _text(tables.rich_table(TINY, "tracking"))
     assert "Table I" in text and "Motions" in text and "Experiments" in text
-    for key in ("E_mpjpe", "E_mpjae", "E_mpjve", "E_rootpe", "E_rootre", "E_rootve"):
+    for key in ("E_mpjpe", "E_mpjae", "E_mpjve", "E_rootpe", "E_rootre", "E_rootve", "E_gmpbpe", "E_mpbpe",
+                "success"):
         assert key in text
-    assert "149.2" in text and "159.4" in text
+    assert "0.1492" in text and "0.1594" in text
     md = tables.markdown_table(TINY, "tracking")
-    assert "| jump | baseline | **149.2** |" in md  # lower error is better
-    assert "| | RPG | 159.4 |" in md.replace("|  |", "| |")
-    assert "**138.7**" in md
+    assert "E_mpjpe [rad] | E_mpjae [rad/s^2] | E_mpjve [rad/s] | E_rootpe [m] | E_rootre [deg]" in md
+    assert "E_rootve [m/s] | E_gmpbpe [mm] | E_mpbpe [mm] | success [fraction] |" in md
+    assert "| jump | baseline | **0.1492** |" in md  # lower error is better
+    assert "| | RPG | 0.1594 |" in md.replace("|  |", "| |")
+    assert "**138.7** | 64.00 | 0.00 |" in md  # body error: lower is better; success: higher is better
+    assert "success_perturbed" not in md
+    perturbed = {**TINY, "tracking": {m: {s: {**v, "success_perturbed": 0.5} for s, v in rows.items()}
+                                      for m, rows in TINY["tracking"].items()}}
+    assert "success_perturbed [fraction] |" in tables.markdown_table(perturbed, "tracking")
 
 
 def test_transition_tables_layout():
@@ -59,6 +68,9 @@ def test_transition_tables_layout():
     assert "Table III" in text and "kick" in text
     report = tables.markdown_report(TINY)
     assert report.count("**Table") == 3 and "sim_dt 0.001" in report
+    both = {**TINY, "success_perturbed": {"baseline": {"jump": {"jump": 0.1, "kick": 0.0}}}}
+    assert tables.available_tables(both) == ["tracking", "success", "success_perturbed", "smoothness"]
+    assert "**Table II with --perturb" in tables.markdown_report(both)
 
 
 def _write_clip(path, seconds=1.0, fps=50.0):
@@ -102,10 +114,16 @@ def test_cli_all_tables_json_md_plots(tmp_path):
     assert set(r) >= {"tracking", "success", "smoothness", "n", "seed", "sim_dt"}
     assert r["n"] == 2 and r["sim_dt"] == 0.005 and r["seed"] == 0
     assert set(r["tracking"]["hold"]["stand"]) == {"E_mpjpe", "E_mpjae", "E_mpjve", "E_rootpe", "E_rootre",
-                                                   "E_rootve", "success"}
+                                                   "E_rootve", "E_gmpbpe", "E_mpbpe", "E_jpe_norm", "success",
+                                                   "survived", "lost_tracking", "fail_time", "max_tracking_error"}
+    assert set(r["units"]) >= set(r["tracking"]["hold"]["stand"]) - {"fail_time"}
+    assert r["success_rule"] == {"limit": 0.3, "window": 0.5, "settle": 0.5, "points": [
+        "torso_link", "left_ankle_roll_link", "right_ankle_roll_link", "left_hand_link", "right_hand_link"]}
     assert r["tracking"]["hold"]["stand"]["success"] == 1.0
     assert r["tracking"]["zero"]["stand"]["success"] == 0.0  # ASAP gains, no balance: falls
     assert r["success"]["hold"]["stand"]["wait"] == 1.0 and r["success"]["zero"]["wait"]["stand"] == 0.0
+    assert r["transitions"]["zero"]["wait"]["stand"] == {"success": 0.0, "survived": 0.0, "lost_tracking": 0.0,
+                                                         "n": 2}
     assert isinstance(r["smoothness"]["hold"]["wait"]["stand"], float)
     assert "**Table II" in (out / "r.md").read_text()
     res = CliRunner().invoke(app, ["eval", "--method", "hold=hold", "--motions", str(tmp_path / "clips" / "stand.npz"),

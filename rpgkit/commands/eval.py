@@ -30,7 +30,18 @@ def register(app: typer.Typer) -> None:
         delay: float | None = typer.Option(None, help="Control delay [s] (default 0)."),
         friction: float | None = typer.Option(None, help="Floor/foot sliding friction (default 1)."),
         init: str | None = typer.Option(None, help="Initial state: reference (default) or default."),
-        json_out: Path | None = typer.Option(None, "--json", help="Write the results as JSON."),
+        track_limit: float | None = typer.Option(None, help="Success rule: a trial fails when the trailing mean "
+                                                 "of the worst torso/end-effector position error exceeds this "
+                                                 "[m] (default 0.3; inf: success = no fall, the paper's reading)."),
+        track_window: float | None = typer.Option(None, help="Success rule: length of that trailing mean [s] "
+                                                  "(default 0.5)."),
+        track_settle: float | None = typer.Option(None, help="Success rule: tracking of skill b is checked "
+                                                  "from this long after the switch [s] (default 0.5)."),
+        perturb: bool = typer.Option(False, help="Also run every Table I/II trial under the robustness preset "
+                                     "(training-level observation noise, 20 ms delay, friction U[0.5, 1.25], "
+                                     "mass/CoM as training DR, pushes; seeded) and report its success too."),
+        workers: int | None = typer.Option(None, help="Worker processes for the trials (default: one per CPU)."),
+        json_out: Path | None = typer.Option(None, "--json", help="Write the results as JSON (every metric)."),
         md_out: Path | None = typer.Option(None, "--md", help="Write the tables as Markdown."),
         video: Path | None = typer.Option(None, help="Record the tracking rollouts to this MP4."),
         plots: Path | None = typer.Option(None, help="Folder for tracking (and gating-weight) plots."),
@@ -51,7 +62,8 @@ def register(app: typer.Typer) -> None:
                     methods=method, motions=motions, table=table, n=n, seed=seed, sim_dt=sim_dt,
                     obs_noise=obs_noise, control_delay=delay, friction=friction, init=init, json_out=json_out,
                     md_out=md_out, video=video, plots=plots, resume=resume, switch_window=switch_window,
-                    sim_config=config,
+                    sim_config=config, track_limit=track_limit, track_window=track_window,
+                    track_settle=track_settle, perturb=perturb, workers=workers,
                     progress=lambda msg: bar.update(task, description=msg),
                 )
             for t in result.tables:

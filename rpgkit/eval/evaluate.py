@@ -20,9 +20,11 @@ import yaml
 from rpgkit.errors import RpgkitError
 from rpgkit.eval import metrics
 from rpgkit.eval import tables as tables_mod
+from rpgkit.eval.perturb import PerturbConfig
 from rpgkit.eval.plots import plot_gating, plot_tracking
-from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
+from rpgkit.eval.sim2sim import Sim2SimConfig
 from rpgkit.eval.tables import atomic_write_text
+from rpgkit.eval.trials import Trial, TrialPool, TrialRunner, default_workers, plan_trials
 from rpgkit.eval.video import RolloutVideo
 from rpgkit.motionlib.ground import grounded
 from rpgkit.policy.interface import Policy, PolicyInput, PolicyOutput, SwitchingPolicy
@@ -175,29 +177,46 @@ class Evaluation:
     n: int
     seed: int
     tracking: dict
-    body: dict
     success: dict
     smoothness: dict
     rollouts: dict  # (method, kind, a, b, trial) -> Rollout, kept for plots and videos
     switch_window: tuple[float, float] = (0.2, 0.8)
+    rule: metrics.SuccessRule = metrics.SuccessRule()
+    transitions: dict = dataclasses.field(default_factory=dict)  # method -> a -> b -> outcome rates
+    success_perturbed: dict = dataclasses.field(default_factory=dict)  # the same under --perturb
+    transitions_perturbed: dict = dataclasses.field(default_factory=dict)
+    tracking_perturbed: dict = dataclasses.field(default_factory=dict)  # method -> skill -> mean metrics
+    perturb: PerturbConfig | None = None
 
     def to_json(self) -> dict:
         out: dict = {}
         if self.tracking:
             out["tracking"] = self.tracking
-            out["body"] = self.body
+        if self.tracking_perturbed:
+            out["tracking_perturbed"] = self.tracking_perturbed
         if self.success:
             out["success"] = self.success
+            out["transitions"] = self.transitions
+        if self.success_perturbed:
+            out["success_perturbed"] = self.success_perturbed
+            out["transitions_perturbed"] = self.transitions_perturbed
         if self.smoothness:
             out["smoothness"] = self.smoothness
         out.update(n=self.n, seed=self.seed, sim_dt=self.config.sim_dt, skills=self.skills,
-                   switch_window=list(self.switch_window),
-                   units={k: metrics.UNITS[k] for k in (*metrics.TRACKING_KEYS, *metrics.BODY_KEYS, "E_maccj")},
+                   switch_window=list(self.switch_window), units=dict(metrics.UNITS),
+                   success_rule=_rule_json(self.rule),
+                   perturb=None if self.perturb is None else dataclasses.asdict(self.perturb),
                    config={k: v for k, v in dataclasses.asdict(self.config).items() if k not in ("sim_dt", "seed")})
         return out
 
     def save_json(self, path: str | Path) -> Path:
         return atomic_write_text(path, json.dumps(_finite(self.to_json()), indent=2) + "\n")
+
+
+def _rule_json(rule: metrics.SuccessRule) -> dict:
+    d = dataclasses.asdict(rule)
+    d["points"] = list(d["points"])
+    return d
 
 
 def _finite(x):
@@ -218,13 +237,6 @@ def load_skill_motions(skills: list[Skill], ground: bool = True) -> list:
         m = dataclasses.replace(load_reference(s.path), skill=s.name)
         out.append(grounded(m) if ground else m)
     return out
-
-
-def switch_times(rng: np.random.Generator, duration_a: float, n: int, window: tuple[float, float]) -> np.ndarray:
-    """``n`` seeded switch times [s], uniform in ``window`` (fractions) of skill a's clip, on the 50 Hz grid."""
-    lo, hi = window
-    t = rng.uniform(lo * duration_a, hi * duration_a, size=n)
-    return np.maximum(np.round(t / 0.02) * 0.02, 0.02)
 
 
 class ResultCache:
@@ -256,8 +268,9 @@ class ResultCache:
             atomic_write_text(self.path, json.dumps(_finite(doc)) + "\n")
 
 
-def _trial_seed(seed: int, *parts: int) -> int:
-    return int(np.random.SeedSequence([seed, *parts]).generate_state(1)[0])
+def _mean(values) -> float:
+    vals = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.mean(vals)) if vals else float("nan")
 
 
 def evaluate(
@@ -272,75 +285,122 @@ def evaluate(
     keep_rollouts: bool = True,
     recorder_factory: Callable[[str], Callable] | None = None,
     cache_path: str | Path | None = None,
+    rule: metrics.SuccessRule = metrics.SuccessRule(),
+    perturb: PerturbConfig | None = None,
+    workers: int = 1,
 ) -> Evaluation:
     """Run the experiments behind ``tables`` (``tracking``, ``success``, ``smoothness``) for every method.
 
     Tracking runs each skill's clip alone (one rollout). Success and smoothness share the transition
     rollouts: for every pair (a, b), ``n`` trials start a and switch to b at seeded random times in
-    ``switch_window`` (fractions of a's clip), then run b to its end. Every rollout has its own seed
-    (observation noise), so results do not depend on order. With ``cache_path`` finished rollouts are
-    stored as they complete and reused by a rerun with the same settings. ``recorder_factory(label)``
-    gives a per-rollout recorder (video) for the tracking rollouts, or, without tracking, for the
-    first trial of each transition pair.
+    ``switch_window`` (fractions of a's clip), then run b to its end. ``rule`` decides success (no
+    fall, and the reference kept: :class:`~rpgkit.eval.metrics.SuccessRule`). With ``perturb``,
+    Tables I and II also get their success under the ``--perturb`` preset (``n`` perturbed tracking
+    rollouts per skill, and each transition trial again, perturbed). Every rollout has its own seed,
+    so results do not depend on order or on ``workers`` (> 1: that many worker processes). With
+    ``cache_path`` finished rollouts are stored as they complete and reused by a rerun with the same
+    settings. ``recorder_factory(label)`` gives a per-rollout recorder (video) for the nominal
+    tracking rollouts, or, without tracking, for the first trial of each transition pair; those run
+    in this process.
     """
     motions = load_skill_motions(skills, config.ground_reference)
     clips = [ReferenceClip(m, name=s.name) for m, s in zip(motions, skills, strict=True)]
     names = [s.name for s in skills]
-    runner = Sim2SimRunner(clips, config)
     fingerprint = {"config": dataclasses.asdict(config), "n": n, "seed": seed, "switch_window": list(switch_window),
-                   "skills": [[s.name, str(s.path)] for s in skills]}
+                   "skills": [[s.name, str(s.path)] for s in skills], "rule": _rule_json(rule),
+                   "perturb": None if perturb is None else dataclasses.asdict(perturb)}
     cache = ResultCache(cache_path, fingerprint)
-    tracking: dict = {}
-    body: dict = {}
-    success: dict = {}
-    smooth: dict = {}
-    rollouts: dict = {}
     say = progress or (lambda _msg: None)
-    for mi, m in enumerate(methods):
-        tag = f"{m.name}={','.join(m.specs)}"
-        if "tracking" in tables:
-            tracking[m.name], body[m.name] = {}, {}
-            for k, name in enumerate(names):
-                key = f"{tag}|tracking|{name}"
-                hit = cache.get(key)
-                if hit is None:
-                    say(f"{m.name}: tracking {name}")
-                    rec = recorder_factory(f"{m.name} {name}") if recorder_factory else None
-                    r = runner.run(m.policy, Schedule((k,)), recorder=rec, seed=_trial_seed(seed, mi, k))
-                    hit = {"tracking": metrics.tracking_metrics(r), "body": metrics.body_metrics(r)}
-                    cache.put(key, hit)
-                    if keep_rollouts:
-                        rollouts[(m.name, "tracking", name, name, 0)] = r
-                tracking[m.name][name], body[m.name][name] = hit["tracking"], hit["body"]
-        if "success" in tables or "smoothness" in tables:
-            success[m.name], smooth[m.name] = {}, {}
-            rng = np.random.default_rng(seed)  # the same switch times for every method
-            for a, name_a in enumerate(names):
-                success[m.name][name_a], smooth[m.name][name_a] = {}, {}
-                for b, name_b in enumerate(names):
-                    times = switch_times(rng, clips[a].duration, n, switch_window)
-                    trials = []
-                    for i, ts in enumerate(times):
-                        key = f"{tag}|transition|{name_a}|{name_b}|{i}|{ts:.3f}"
-                        hit = cache.get(key)
-                        if hit is None:
-                            say(f"{m.name}: {name_a} -> {name_b} trial {i + 1}/{n}")
-                            # Video: the first trial of each pair, when there are no tracking rollouts.
-                            rec = (recorder_factory(f"{m.name} {name_a} -> {name_b}")
-                                   if recorder_factory and i == 0 and "tracking" not in tables else None)
-                            r = runner.run(m.policy, Schedule((a, b), (float(ts),)), recorder=rec,
-                                           seed=_trial_seed(seed, mi, a, b, i))
-                            hit = {"fell": r.fell, "maccj": metrics.transition_smoothness(r)}
-                            cache.put(key, hit)
-                            if keep_rollouts and i == 0:
-                                rollouts[(m.name, "transition", name_a, name_b, i)] = r
-                        trials.append(hit)
-                    success[m.name][name_a][name_b] = float(np.mean([0.0 if t["fell"] else 1.0 for t in trials]))
-                    vals = [t["maccj"] for t in trials if t["maccj"] is not None and np.isfinite(t["maccj"])]
-                    smooth[m.name][name_a][name_b] = float(np.mean(vals)) if vals else float("nan")
-    return Evaluation(names, config, n, seed, tracking, body,
-                      success if "success" in tables else {}, smooth if "smoothness" in tables else {},
-                      rollouts, tuple(switch_window))
+    trials = plan_trials(len(methods), [c.duration for c in clips], tables, n, seed, switch_window, perturb is not None)
+    results: dict[Trial, dict] = {}
+    rollouts: dict = {}
+    todo: list[Trial] = []
+    for tr in trials:
+        hit = cache.get(_key(methods, tr, names))
+        if hit is None:
+            todo.append(tr)
+        else:
+            results[tr] = hit
+
+    def keep(tr: Trial) -> bool:
+        return keep_rollouts and tr.index == 0 and not tr.perturbed
+
+    def finish(tr: Trial, hit: dict, r) -> None:
+        cache.put(_key(methods, tr, names), hit)
+        results[tr] = hit
+        if r is not None and keep(tr):
+            rollouts[(methods[tr.method].name, tr.kind, names[tr.a], names[tr.b], 0)] = r
+        say(f"{len(results)}/{len(trials)} rollouts ({_label(methods, tr, names)})")
+
+    # Video: the nominal tracking rollouts, or the first trial of each pair when there are none.
+    def wants_video(tr: Trial) -> bool:
+        return recorder_factory is not None and not tr.perturbed and (
+            tr.kind == "tracking" or (tr.index == 0 and "tracking" not in tables))
+
+    here = [tr for tr in todo if wants_video(tr) or workers <= 1]
+    pooled = [tr for tr in todo if not (wants_video(tr) or workers <= 1)]
+    if pooled:
+        with TrialPool(min(workers, len(pooled)), methods, skills, config, rule, perturb) as pool:
+            for tr, hit, r in pool.run((tr, keep(tr)) for tr in pooled):
+                finish(tr, hit, r)
+    if here:
+        local = TrialRunner(clips, config, rule, perturb)
+        for tr in here:
+            rec = recorder_factory(_label(methods, tr, names)) if wants_video(tr) else None
+            finish(tr, *local.run(methods[tr.method].policy, tr, rec))
+    results = {tr: results[tr] for tr in trials}  # the planned order, whatever the completion order
+    ev = _collect(methods, names, tables, n, seed, config, switch_window, rule, results, rollouts)
+    ev.perturb = perturb
+    return ev
+
+
+def _key(methods: list[Method], tr: Trial, names: list[str]) -> str:
+    m = methods[tr.method]
+    return tr.key(f"{m.name}={','.join(m.specs)}", names)
+
+
+def _label(methods: list[Method], tr: Trial, names: list[str]) -> str:
+    label = f"{methods[tr.method].name} {names[tr.a]}" + ("" if tr.kind == "tracking" else f" -> {names[tr.b]}")
+    return label + (" perturbed" if tr.perturbed else "")
+
+
+def _rates(hits: list[dict]) -> dict:
+    return {**{k: _mean(h[k] for h in hits) for k in ("success", "survived", "lost_tracking")}, "n": len(hits)}
+
+
+def _collect(methods, names, tables, n, seed, config, switch_window, rule, results, rollouts) -> Evaluation:
+    """Per-method tables from the per-trial results."""
+    tracking: dict = {}
+    tracking_perturbed: dict = {}
+    groups: dict = {}  # (method, a, b, perturbed) -> transition hits
+    for tr, hit in results.items():
+        m, a, b = methods[tr.method].name, names[tr.a], names[tr.b]
+        if tr.kind == "tracking" and not tr.perturbed:
+            tracking.setdefault(m, {})[a] = dict(hit)
+        elif tr.kind == "tracking":
+            tracking_perturbed.setdefault(m, {}).setdefault(a, []).append(hit)
+        else:
+            groups.setdefault((m, a, b, tr.perturbed), []).append(hit)
+    perturbed_means: dict = {}
+    for m, per in tracking_perturbed.items():
+        for a, hits in per.items():
+            mean = {k: _mean(h[k] for h in hits) for k in hits[0] if k != "fail_time"}
+            perturbed_means.setdefault(m, {})[a] = {**mean, "n": len(hits)}
+            tracking[m][a]["success_perturbed"] = mean["success"]
+    out: dict = {"success": {}, "success_perturbed": {}, "smoothness": {}, "transitions": {},
+                 "transitions_perturbed": {}}
+    for (m, a, b, perturbed), hits in groups.items():
+        tag = "_perturbed" if perturbed else ""
+        rates = _rates(hits)
+        out["success" + tag].setdefault(m, {}).setdefault(a, {})[b] = rates["success"]
+        out["transitions" + tag].setdefault(m, {}).setdefault(a, {})[b] = rates
+        if not perturbed:
+            out["smoothness"].setdefault(m, {}).setdefault(a, {})[b] = _mean(h["maccj"] for h in hits)
+    has_success = "success" in tables
+    return Evaluation(names, config, n, seed, tracking, out["success"] if has_success else {},
+                      out["smoothness"] if "smoothness" in tables else {}, rollouts, tuple(switch_window), rule,
+                      out["transitions"] if has_success else {}, out["success_perturbed"] if has_success else {},
+                      out["transitions_perturbed"] if has_success else {}, perturbed_means)
 
 
 @dataclass
@@ -371,18 +431,28 @@ def run_eval(
     resume: bool = False,
     switch_window: tuple[float, float] = (0.2, 0.8),
     sim_config: str | Path | None = None,
+    track_limit: float | None = None,
+    track_window: float | None = None,
+    track_settle: float | None = None,
+    perturb: bool = False,
+    workers: int | None = None,
 ) -> EvalRun:
     """The whole ``rpgkit eval`` command: parse specs, run the experiments, render and write outputs.
 
     Sim settings: ``sim_config`` (YAML of :class:`Sim2SimConfig` fields), then the arguments that are
-    not None. With ``json_out``, finished rollouts are cached in ``<json_out>.partial.json`` while the run goes;
-    ``resume=True`` reuses that cache (same settings only); the cache is removed when the run ends.
+    not None. ``track_*`` override the :class:`~rpgkit.eval.metrics.SuccessRule` fields ``limit``,
+    ``window`` and ``settle``. ``perturb`` adds the ``--perturb`` preset's success (Tables I and II);
+    ``workers`` processes run the trials (None: one per CPU). With ``json_out``, finished rollouts
+    are cached in ``<json_out>.partial.json`` while the run goes; ``resume=True`` reuses that cache
+    (same settings only); the cache is removed when the run ends.
     """
     valid = (*tables_mod.TABLE_NAMES, "all")
     if table not in valid:
         raise RpgkitError(f"unknown table {table!r}; valid tables: {list(valid)}")
     if n < 1:
         raise RpgkitError(f"--n must be >= 1, got {n}")
+    if workers is not None and workers < 1:
+        raise RpgkitError(f"--workers must be >= 1, got {workers}")
     lo, hi = switch_window
     if not 0.0 <= lo < hi <= 1.0:
         raise RpgkitError(f"--switch-window must be two fractions 0 <= lo < hi <= 1 of skill a's clip, "
@@ -394,6 +464,8 @@ def run_eval(
         config = Sim2SimConfig.from_yaml(sim_config, **given)
     else:
         config = Sim2SimConfig(**{k: v for k, v in given.items() if v is not None})
+    rule_given = {"limit": track_limit, "window": track_window, "settle": track_settle}
+    rule = metrics.SuccessRule(**{k: v for k, v in rule_given.items() if v is not None})
     skills = load_skills(motions)
     motions = load_skill_motions(skills, config.ground_reference)
     parsed = [parse_method(m, [s.name for s in skills], motions) for m in methods]
@@ -407,7 +479,8 @@ def run_eval(
         cache_path.unlink(missing_ok=True)
     ev = evaluate(parsed, skills, names, config, n=n, seed=seed, progress=progress, switch_window=(lo, hi),
                   recorder_factory=recorder.recorder if recorder is not None else None,
-                  cache_path=cache_path)
+                  cache_path=cache_path, rule=rule, perturb=PerturbConfig() if perturb else None,
+                  workers=default_workers() if workers is None else workers)
     result = ev.to_json()
     written: list[Path] = []
     if json_out is not None:

@@ -2,8 +2,10 @@
 
 The input is the JSON layout of :meth:`rpgkit.eval.evaluate.Evaluation.to_json`:
 ``tracking {method: {skill: {E_mpjpe, ..., success}}}``, ``success {method: {a: {b: rate}}}``,
-``smoothness {method: {a: {b: E_maccj}}}``. As in the paper, the best method of each group is bold
-(lowest error / E_maccj, highest success rate).
+``smoothness {method: {a: {b: E_maccj}}}`` and, after ``--perturb``, ``success_perturbed`` in each
+Table I cell and a ``success_perturbed`` matrix. As in the paper, the best method of each group is
+bold (lowest error / E_maccj, highest success rate). Table I prints the paper's six columns, the
+global and root-relative body-position errors and success; the JSON has every metric.
 """
 
 from __future__ import annotations
@@ -15,14 +17,16 @@ from pathlib import Path
 
 from rich.table import Table
 
-from rpgkit.eval.metrics import TRACKING_KEYS, UNITS
+from rpgkit.eval.metrics import BODY_KEYS, TRACKING_KEYS, UNITS
 
 TABLE_NAMES = ("tracking", "success", "smoothness")
 _TITLES = {
     "tracking": "Table I: Expert policies, tracking effectiveness",
     "success": "Table II: Success rate of transition E_succ,{n}^(a->b)",
+    "success_perturbed": "Table II with --perturb: success rate of transition E_succ,{n}^(a->b)",
     "smoothness": "Table III: Smoothness while transition E_maccj [rad/s^2]",
 }
+_HIGHER_IS_BETTER = ("success", "success_perturbed")
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
@@ -60,15 +64,16 @@ def _rows_tracking(result: dict) -> tuple[list[str], list[tuple[str, str, list[t
     data = result["tracking"]
     methods = list(data)
     skills = list(dict.fromkeys(s for m in methods for s in data[m]))
-    cols = [*TRACKING_KEYS, "success"]
-    header = ["Motions", "Experiments", *[f"{k} [{UNITS[k]}]" for k in cols]]
+    perturbed = any("success_perturbed" in data[m].get(s, {}) for m in methods for s in skills)
+    cols = [*TRACKING_KEYS, *BODY_KEYS, "success", *(["success_perturbed"] if perturbed else [])]
+    header = ["Motions", "Experiments", *[f"{k} [{UNITS.get(k, 'fraction')}]" for k in cols]]
     rows = []
     for s in skills:
-        best = {k: _best({m: data[m].get(s, {}).get(k) for m in methods}, k == "success") for k in cols}
+        best = {k: _best({m: data[m].get(s, {}).get(k) for m in methods}, k in _HIGHER_IS_BETTER) for k in cols}
         for m in methods:
             vals = data[m].get(s, {})
-            digits = {"success": 2}
-            rows.append((s, m, [(_fmt(vals.get(k), digits.get(k, 4)), m in best[k]) for k in cols]))
+            rows.append((s, m, [(_fmt(vals.get(k), 2 if k in _HIGHER_IS_BETTER else 4), m in best[k])
+                                for k in cols]))
     return header, rows
 
 
@@ -77,14 +82,15 @@ def _rows_matrix(result: dict, key: str) -> tuple[list[str], list[tuple[str, str
     methods = list(data)
     starts = list(dict.fromkeys(a for m in methods for a in data[m]))
     targets = list(dict.fromkeys(b for m in methods for a in data[m] for b in data[m][a]))
-    label = f"E_succ,{result.get('n', 'n')}" if key == "success" else "E_maccj"
+    higher = key in _HIGHER_IS_BETTER
+    label = f"E_succ,{result.get('n', 'n')}" if higher else "E_maccj"
     header = ["Start (a)", label, *targets]
     rows = []
     for a in starts:
-        best = {b: _best({m: data[m].get(a, {}).get(b) for m in methods}, key == "success") for b in targets}
+        best = {b: _best({m: data[m].get(a, {}).get(b) for m in methods}, higher) for b in targets}
         for m in methods:
             vals = data[m].get(a, {})
-            rows.append((a, m, [(_fmt(vals.get(b), 2 if key == "success" else 4), m in best[b]) for b in targets]))
+            rows.append((a, m, [(_fmt(vals.get(b), 2 if higher else 4), m in best[b]) for b in targets]))
     return header, rows
 
 
@@ -93,7 +99,11 @@ def _rows(result: dict, name: str):
 
 
 def available_tables(result: dict, names: tuple[str, ...] = TABLE_NAMES) -> list[str]:
-    return [n for n in names if result.get(n)]
+    """The tables of ``names`` that ``result`` has data for (Table II with --perturb follows Table II)."""
+    out = []
+    for n in names:
+        out += [t for t in ((n, "success_perturbed") if n == "success" else (n,)) if result.get(t)]
+    return out
 
 
 def rich_table(result: dict, name: str) -> Table:
@@ -101,7 +111,11 @@ def rich_table(result: dict, name: str) -> Table:
     header, rows = _rows(result, name)
     caption = None
     if name == "tracking":
-        caption = "units: " + ", ".join(f"{k} {UNITS[k]}" for k in TRACKING_KEYS)
+        caption = "units: " + ", ".join(f"{k} {UNITS[k]}" for k in (*TRACKING_KEYS, *BODY_KEYS))
+        rule = result.get("success_rule")
+        if rule:
+            caption += (f"; success: no fall and the torso/end-effector error's {rule['window']:g} s mean "
+                        f"stays <= {rule['limit']:g} m")
         header = [h.split(" [")[0] for h in header]
     table = Table(title=_TITLES[name].format(n=result.get("n", "n")), caption=caption, show_lines=False)
     for i, h in enumerate(header):
@@ -135,4 +149,9 @@ def markdown_report(result: dict, names: tuple[str, ...] = TABLE_NAMES) -> str:
     cfg = result.get("config", {})
     parts.append(f"sim_dt {result.get('sim_dt')} s, n {result.get('n')}, seed {result.get('seed')}, "
                  + ", ".join(f"{k} {v}" for k, v in cfg.items()) + "\n")
+    if rule := result.get("success_rule"):
+        parts.append("success: no fall, and the trailing {window:g} s mean of the worst position error of "
+                     "{pts} stays <= {limit:g} m (checked from {settle:g} s after a switch; units: {units})\n".format(
+                         pts=", ".join(rule["points"]), units=", ".join(
+                             f"{k} {UNITS[k]}" for k in (*TRACKING_KEYS, *BODY_KEYS)), **rule))
     return "\n".join(parts)

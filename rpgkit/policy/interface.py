@@ -9,7 +9,7 @@ action scale in a :class:`ControlSpec`, read from its checkpoint or ONNX metadat
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -145,6 +145,28 @@ class ReferenceHoldPolicy:
         target = inp.reference.joint_pos if inp.reference is not None else c.default_joint_pos
         action = (target - c.default_joint_pos) / c.action_scale
         return PolicyOutput(action, c.joint_target(action))
+
+
+class FrozenReferencePolicy:
+    """A stand-still control for the evaluator: ``policy`` is always told it is at its clip's first frame.
+
+    A tracking expert so driven stands in the clip's starting pose and ignores the motion; it should
+    fail the evaluator's success rule without falling (``frozen:SPEC`` in ``load_policy``).
+    """
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy, self.name = policy, f"{policy.name} (frozen at frame 0)"
+
+    @property
+    def control(self) -> ControlSpec:
+        return self.policy.control
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def act(self, inp: PolicyInput) -> PolicyOutput:
+        ref = None if inp.reference is None else replace(inp.reference, time=0.0, phase=0.0)
+        return self.policy.act(replace(inp, time=0.0, reference=ref))
 
 
 @dataclass

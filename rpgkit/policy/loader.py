@@ -8,7 +8,8 @@
   metadata (:mod:`rpgkit.policy.onnx`): a :class:`~rpgkit.policy.tracking_policy.TrackingPolicy`
   (the 715-value training observation, clips re-anchored under the robot at each skill start);
 - ``zero``: action 0, i.e. hold the default pose with the training gains (falls without balance);
-- ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance).
+- ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance);
+- ``frozen:SPEC``: the policy of SPEC always shown its clip's first frame (a stand-still control).
 
 Where the reference clips come from differs: a gated bundle carries its clips; an expert takes them
 from its run's ``config.yaml``, else from the evaluation's clips; an ONNX export always uses the
@@ -26,7 +27,7 @@ import torch
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.asap import AsapTrackingPolicy
 from rpgkit.policy.checkpoint import folder_checkpoint, load_expert_checkpoint
-from rpgkit.policy.interface import Policy, ReferenceHoldPolicy, ZeroActionPolicy
+from rpgkit.policy.interface import FrozenReferencePolicy, Policy, ReferenceHoldPolicy, ZeroActionPolicy
 from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata, read_onnx_props
 from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy
 from rpgkit.robot import Robot, load_robot
@@ -36,7 +37,8 @@ BUILTIN_POLICIES = ("zero", "hold")
 
 
 def load_policy(spec: str, robot: Robot | None = None, motions: list | None = None) -> Policy:
-    """A policy from a spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt`` (or a run folder), ``zero`` or ``hold``.
+    """A policy from a spec: ``asap:PATH``, ``PATH.onnx``, ``PATH.pt`` (or a run folder), ``zero``, ``hold``
+    or ``frozen:SPEC``.
 
     ``motions`` are the evaluation's reference clips (``RobotMotion`` with ``skill`` names) for rpgkit
     policies that do not carry their own (ONNX exports, experts outside their run folder).
@@ -46,6 +48,8 @@ def load_policy(spec: str, robot: Robot | None = None, motions: list | None = No
         return ZeroActionPolicy(robot)
     if spec == "hold":
         return ReferenceHoldPolicy(robot)
+    if spec.startswith("frozen:"):
+        return FrozenReferencePolicy(load_policy(spec.removeprefix("frozen:"), robot, motions))
     force_asap = spec.startswith("asap:")
     path = Path(spec.removeprefix("asap:"))
     if path.is_dir() and not force_asap and (folder_checkpoint(path) or folder_checkpoint(path / "gating")):
