@@ -109,7 +109,7 @@ def test_asap_expert_tracks_its_clip_without_falling(rpgkit_data, skill):
     m = tracking_metrics(r)
     print(skill, {k: v if v is None else round(v, 3) for k, v in m.items()})
     # Table I success: it finished the clip and kept the reference (torso/end-effector error's 0.5 s
-    # mean <= 0.3 m; measured 0.15 m kick, 0.12 m jump).
+    # mean <= 0.35 m; measured 0.15 m kick, 0.12 m jump).
     assert m["success"] == 1.0 and m["lost_tracking"] == 0.0
     # ASAP's own metric on these rollouts (anchors/training.md §11): 63-67 mm global, 43-47 mm root-relative.
     assert 50.0 < m["E_gmpbpe"] < 80.0 and 35.0 < m["E_mpbpe"] < 60.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -144,3 +145,40 @@ def test_grounding_puts_the_asap_jump_clip_on_the_floor(rpgkit_data):
     g = grounded(m)
     assert g.meta["ground_offset_m"] == pytest.approx(-0.068, abs=0.002)  # the jump clip floats 6.8 cm
     np.testing.assert_allclose(g.root_pos, m.root_pos + [0.0, 0.0, g.meta["ground_offset_m"]])
+
+
+def test_perturb_preset_draws_are_seeded_and_in_range():
+    from rpgkit.eval.perturb import PerturbConfig
+
+    cfg = PerturbConfig()
+    a, b, c = cfg.sample(3, 8.0), cfg.sample(3, 8.0), cfg.sample(4, 8.0)
+    assert a.friction == b.friction and np.array_equal(a.mass_scale, b.mass_scale) and a.pushes == b.pushes
+    assert a.friction != c.friction
+    for p in (a, c):
+        assert 0.5 <= p.friction <= 1.25 and p.mass_scale.shape == (22,)
+        assert np.all((p.mass_scale >= 0.9) & (p.mass_scale <= 1.1))
+        assert np.all(np.abs(p.com_offset) <= [0.05, 0.05, 0.01])
+        times = [t for t, _, _ in p.pushes]
+        assert 2 <= len(times) <= 8 and times[-1] < 8.0  # one push every 1-3 s
+        assert np.all(np.diff([0.0, *times]) >= 1.0 - 1e-9) and np.all(np.diff([0.0, *times]) <= 3.0 + 1e-9)
+        assert max(max(abs(vx), abs(vy)) for _, vx, vy in p.pushes) <= 0.3
+        assert (p.obs_noise, p.control_delay) == (1.0, 0.02)
+    with pytest.raises(RpgkitError, match="push_interval"):
+        PerturbConfig(push_interval=(0.0, 1.0))
+
+
+def test_a_perturbation_changes_the_model_and_pushes_the_robot(clips):
+    from rpgkit.eval.perturb import Perturbation
+
+    p = Perturbation(0.6, np.full(22, 1.1), np.array([0.05, 0.0, 0.0]), ((0.5, 0.3, -0.3),), 0.0, 0.0)
+    runner = Sim2SimRunner(clips, p.sim_config(Sim2SimConfig()))
+    nominal = Sim2SimRunner(clips).run(ReferenceHoldPolicy(), Schedule((0,)))
+    pushed = runner.run(ReferenceHoldPolicy(), Schedule((0,)), perturbation=p)
+    torso = mujoco.mj_name2id(runner.model, mujoco.mjtObj.mjOBJ_BODY, "torso_link")
+    base = runner.robot.mj_model
+    assert runner.model.body_mass[torso] == pytest.approx(1.1 * base.body_mass[torso])
+    assert runner.model.body_ipos[torso, 0] == pytest.approx(base.body_ipos[torso, 0] + 0.05)
+    assert runner.model.geom_friction[runner.idx.foot_geoms[0, 0], 0] == pytest.approx(0.6)
+    k = 26  # the control step after the push at 0.5 s
+    np.testing.assert_allclose(pushed.root_lin_vel_w[k, :2] - nominal.root_lin_vel_w[k, :2], [0.3, -0.3], atol=0.1)
+    assert np.abs(pushed.root_lin_vel_w[: k - 1, :2] - nominal.root_lin_vel_w[: k - 1, :2]).max() < 0.05

@@ -39,12 +39,12 @@ def test_a_stand_still_policy_fails_a_transition_into_a_jump(rpgkit_data):
     clip = ReferenceClip(load_skill_motions([skill])[0], name="jump")
     jump = AsapTrackingPolicy(rpgkit_data / "asap/policies/mimic_jump_forward_level1.onnx")
     runner = Sim2SimRunner([clip, clip])
-    schedule = Schedule((0, 1), (1.5,))
+    schedule = Schedule((0, 1), (1.0,))
     done = metrics.outcome(runner.run(SwitchingPolicy([jump, jump]), schedule))
     still = metrics.outcome(runner.run(SwitchingPolicy([jump, FrozenReferencePolicy(jump)]), schedule))
     print("jump -> jump:", done, "jump -> frozen jump:", still)
     assert done["success"] == 1.0, done
     assert still["survived"] == 1.0 and still["lost_tracking"] == 1.0 and still["success"] == 0.0, still
-    assert still["fail_time"] > 1.5 + metrics.SuccessRule().settle
+    assert still["fail_time"] > 1.0 + metrics.SuccessRule().settle
     assert isinstance(load_policy(f"frozen:asap:{rpgkit_data}/asap/policies/mimic_kick_level1.onnx"),
                       FrozenReferencePolicy)

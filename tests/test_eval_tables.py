@@ -117,7 +117,7 @@ def test_cli_all_tables_json_md_plots(tmp_path):
                                                    "E_rootve", "E_gmpbpe", "E_mpbpe", "E_jpe_norm", "success",
                                                    "survived", "lost_tracking", "fail_time", "max_tracking_error"}
     assert set(r["units"]) >= set(r["tracking"]["hold"]["stand"]) - {"fail_time"}
-    assert r["success_rule"] == {"limit": 0.3, "window": 0.5, "settle": 0.5, "points": [
+    assert r["success_rule"] == {"limit": 0.35, "window": 0.5, "settle": 0.5, "points": [
         "torso_link", "left_ankle_roll_link", "right_ankle_roll_link", "left_hand_link", "right_hand_link"]}
     assert r["tracking"]["hold"]["stand"]["success"] == 1.0
     assert r["tracking"]["zero"]["stand"]["success"] == 0.0  # ASAP gains, no balance: falls
@@ -183,3 +183,40 @@ def test_video_records_transitions_without_tracking(tmp_path):
              recorder_factory=factory)
     assert labels == ["hold a -> a", "hold a -> b", "hold b -> a", "hold b -> b"]  # first trial of each pair
     assert len(steps) > 4 * 20
+
+
+def test_worker_processes_give_the_same_results_as_the_single_world_loop(tmp_path):
+    from rpgkit.eval.evaluate import Method, evaluate
+    from rpgkit.policy.interface import ReferenceHoldPolicy, ZeroActionPolicy
+
+    _write_clip(tmp_path / "a.npz", seconds=0.6)
+    _write_clip(tmp_path / "b.npz", seconds=0.6)
+    skills = load_skills(tmp_path)
+    methods = [Method("hold", ReferenceHoldPolicy(), ("hold",)), Method("zero", ZeroActionPolicy(), ("zero",))]
+    kw = {"tables": ("tracking", "success", "smoothness"), "n": 2}
+    serial = evaluate(methods, skills, workers=1, **kw)
+    parallel = evaluate(methods, skills, workers=2, **kw)
+    assert parallel.to_json() == serial.to_json()
+    assert serial.to_json()["success"]["zero"]["a"]["b"] == 0.0  # zero falls: not a trivial comparison
+    assert set(parallel.rollouts) == set(serial.rollouts)  # the first trials come back for plots
+
+
+def test_perturbed_success_is_reported_and_reproducible(tmp_path):
+    from rpgkit.eval.evaluate import Method, evaluate
+    from rpgkit.eval.perturb import PerturbConfig
+    from rpgkit.policy.interface import ReferenceHoldPolicy
+
+    _write_clip(tmp_path / "a.npz", seconds=0.6)
+    skills = load_skills(tmp_path)
+    methods = [Method("hold", ReferenceHoldPolicy(), ("hold",))]
+    kw = {"tables": ("tracking", "success"), "n": 2, "perturb": PerturbConfig(push_interval=(0.2, 0.3)),
+          "keep_rollouts": False}
+    first, again = evaluate(methods, skills, **kw).to_json(), evaluate(methods, skills, **kw).to_json()
+    assert first == again  # seeded: two runs give the same tables
+    assert first["tracking"]["hold"]["a"]["success_perturbed"] in (0.0, 0.5, 1.0)
+    assert first["tracking_perturbed"]["hold"]["a"]["n"] == 2
+    assert first["transitions_perturbed"]["hold"]["a"]["a"]["n"] == 2 and "success_perturbed" in first
+    assert first["perturb"]["control_delay"] == 0.02
+    # The perturbed rollouts differ from the nominal one (noise, delay, pushes).
+    nominal = first["tracking"]["hold"]["a"]["E_mpjpe"]
+    assert first["tracking_perturbed"]["hold"]["a"]["E_mpjpe"] != pytest.approx(nominal, rel=1e-3)

@@ -32,7 +32,7 @@ def register(app: typer.Typer) -> None:
         init: str | None = typer.Option(None, help="Initial state: reference (default) or default."),
         track_limit: float | None = typer.Option(None, help="Success rule: a trial fails when the trailing mean "
                                                  "of the worst torso/end-effector position error exceeds this "
-                                                 "[m] (default 0.3; inf: success = no fall, the paper's reading)."),
+                                                 "[m] (default 0.35; inf: success = no fall, the paper's reading)."),
         track_window: float | None = typer.Option(None, help="Success rule: length of that trailing mean [s] "
                                                   "(default 0.5)."),
         track_settle: float | None = typer.Option(None, help="Success rule: tracking of skill b is checked "

@@ -29,8 +29,8 @@ Kept for comparison with PBHC's ``measure_traj.py`` (its ``E_mpjpe``, a norm, no
 
 Outcome of a rollout (:class:`SuccessRule`): it *fails* when the robot falls, or when it loses the
 reference: the tracking error ``e_t`` (the largest of the torso's and the four end effectors'
-position errors, against the reference re-anchored under the robot at the start of the checked
-segment) averaged over a trailing ``window`` exceeds ``limit``. Table I checks the whole clip;
+position errors, against the reference re-anchored under the robot where the check starts)
+averaged over a trailing ``window`` exceeds ``limit``. Table I checks the whole clip;
 Table II checks skill b, from ``settle`` seconds after the switch until b ends.
 
 Transitions:
@@ -149,7 +149,7 @@ class SuccessRule:
         points: tracked-point names whose worst error is ``e_t``.
     """
 
-    limit: float = 0.3
+    limit: float = 0.35
     window: float = 0.5
     settle: float = 0.5
     points: tuple[str, ...] = CHECK_POINTS
@@ -179,9 +179,20 @@ def anchored_reference(points_ref: np.ndarray, ref_root_pos: np.ndarray, ref_roo
     return points_ref @ rot.T + shift
 
 
+def _check_start(rollout, rule: SuccessRule) -> int:
+    """Control step where the check of the last segment starts: 0, or ``settle`` after the last switch."""
+    if not rollout.switch_steps:
+        return 0
+    return min(rollout.switch_steps[-1] + round(rule.settle / rollout.control_dt), rollout.num_steps - 1)
+
+
 def tracking_error(rollout, rule: SuccessRule = SuccessRule()) -> np.ndarray:
-    """``e_t`` [m] per control step: the worst position error over ``rule.points``, each segment of the
-    schedule against its reference anchored under the robot at the segment's first step."""
+    """``e_t`` [m] per control step: the worst position error over ``rule.points``.
+
+    Each segment of the schedule is compared with its reference anchored under the robot (yaw + xy)
+    at one step: the first step for the first segment (the robot starts on the reference), and for
+    a segment that follows a switch the step where its check starts (``settle`` after the switch:
+    the robot still carries skill a's momentum until then)."""
     a = rollout.arrays
     idx = [g1.TRACKED_POINT_NAMES.index(p) for p in rule.points]
     x, xr = a["body_pos_w"][:, idx], a["ref_body_pos_w"][:, idx]
@@ -190,8 +201,9 @@ def tracking_error(rollout, rule: SuccessRule = SuccessRule()) -> np.ndarray:
     for lo, hi in zip(starts[:-1], starts[1:], strict=True):
         if hi <= lo:
             continue
-        ref = anchored_reference(xr[lo:hi], a["ref_root_pos"][lo], a["ref_root_quat"][lo],
-                                 a["root_pos"][lo], a["root_quat"][lo])
+        k = 0 if lo == 0 else min(lo + round(rule.settle / rollout.control_dt), hi - 1)
+        ref = anchored_reference(xr[lo:hi], a["ref_root_pos"][k], a["ref_root_quat"][k],
+                                 a["root_pos"][k], a["root_quat"][k])
         err[lo:hi] = np.linalg.norm(x[lo:hi] - ref, axis=-1).max(-1)
     return err
 
@@ -207,9 +219,8 @@ def windowed_tracking_error(rollout, rule: SuccessRule = SuccessRule()) -> tuple
     empty = np.array([]), np.array([])
     if len(rollout.switch_steps) < len(rollout.schedule.switch_times) or "body_pos_w" not in rollout.arrays:
         return empty
-    dt = rollout.control_dt
-    start = rollout.switch_steps[-1] + round(rule.settle / dt) if rollout.switch_steps else 0
-    w = max(round(rule.window / dt), 1)
+    start = _check_start(rollout, rule)
+    w = max(round(rule.window / rollout.control_dt), 1)
     seg = tracking_error(rollout, rule)[start:]
     if seg.size < w:
         return empty

@@ -5,7 +5,8 @@ its ``control_dt`` (50 Hz). Each physics step the runner itself computes
 ``tau = kp (q* - q) - kd qdot``, clips it to the effort limits and writes it to MuJoCo torque
 actuators, so gains, clipping and rates are exactly what the policy's :class:`ControlSpec` states.
 Optional perturbations: uniform observation noise, a control delay (the new target takes effect
-``control_delay`` seconds after the observation), and a different floor/foot friction.
+``control_delay`` seconds after the observation), and a different floor/foot friction; per rollout,
+a :class:`~rpgkit.eval.perturb.Perturbation` (``--perturb``: masses, CoM, friction, pushes).
 
 A rollout follows a :class:`Schedule`: skill ``skills[0]`` from t = 0, then each ``(time, skill)``
 switch restarts the reference clock on the new skill's clip; the rollout ends when the last skill's
@@ -22,6 +23,7 @@ import mujoco
 import numpy as np
 
 from rpgkit.errors import RpgkitError
+from rpgkit.eval.perturb import PushSchedule
 from rpgkit.policy.interface import Policy, PolicyInput
 from rpgkit.robot import Robot, load_robot
 from rpgkit.tracking.reference import ReferenceClip
@@ -240,11 +242,15 @@ class Sim2SimRunner:
 
     # -- rollout ----------------------------------------------------------------------------------
     def run(self, policy: Policy, schedule: Schedule | None = None, recorder=None,
-            stop_on_fall: bool = True, seed: int | None = None) -> Rollout:
+            stop_on_fall: bool = True, seed: int | None = None, perturbation=None) -> Rollout:
         """Run ``policy`` over ``schedule`` (default: skill 0 alone) and record every control step.
 
         Args:
             seed: reseed the observation noise for this rollout (None: continue the runner's stream).
+            perturbation: a :class:`~rpgkit.eval.perturb.Perturbation` whose masses, CoM and friction
+                are written into this runner's model (for good: use a runner per perturbed trial) and
+                whose pushes are applied during the rollout. Its noise level and delay are the runner's
+                config (``Perturbation.sim_config``).
             recorder: optional callable ``recorder(model, data, step)`` called each control step (video).
             stop_on_fall: end the rollout at the first fall (False: keep going to the end, still flagged).
         """
@@ -267,6 +273,7 @@ class Sim2SimRunner:
         n_steps = int(np.floor(end_time / ctrl.control_dt + 1e-9)) + 1
         effort = self.robot.effort_limit
         qpos_i, qvel_i, act_i = (_as_slice(a) for a in (idx.qpos, idx.qvel, idx.actuator))
+        pushes = self._perturb(perturbation)
         self._reset(self.clips[schedule.skills[0]])
         policy.reset()
         rec: dict[str, list] = collections.defaultdict(list)
@@ -300,6 +307,7 @@ class Sim2SimRunner:
                 tau_sum += tau
                 step_count += 1
             rec["torque"].append(tau_sum / substeps)
+            self._push(pushes, t + ctrl.control_dt)
             if not fell and self._fallen():
                 fell, fall_time = True, t + ctrl.control_dt
                 if stop_on_fall:
@@ -311,6 +319,19 @@ class Sim2SimRunner:
         arrays["torque"] = arrays["torque"][: arrays["time"].shape[0]]
         return Rollout(ctrl.control_dt, cfg.sim_dt, schedule, fell, fall_time, arrays,
                        tuple(c.name for c in self.clips))
+
+    def _perturb(self, perturbation) -> PushSchedule:
+        """Write a perturbation's model changes; its pushes (none without one)."""
+        if perturbation is None:
+            return PushSchedule(())
+        perturbation.apply_to_model(self.model, self.robot.mj_model, self.idx)
+        return PushSchedule(perturbation.pushes)
+
+    def _push(self, pushes: PushSchedule, t: float) -> None:
+        """Kick the pelvis's horizontal velocity by the pushes due at time ``t`` [s]."""
+        kick = pushes.due(t)
+        if kick is not None:
+            self.data.qvel[:2] += kick
 
     def _record(self, rec: dict, t: float, skill: int, out, ref) -> None:
         d, idx = self.data, self.idx
