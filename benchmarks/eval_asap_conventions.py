@@ -28,9 +28,9 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.eval.metrics import tracking_metrics
 from rpgkit.eval.sim2sim import Sim2SimConfig, Sim2SimRunner, _quat_rotate_inverse
-from rpgkit.eval.tables import atomic_write_text
 from rpgkit.motionlib.ground import grounded
 from rpgkit.policy.asap import AsapObsConventions, AsapTrackingPolicy
 from rpgkit.policy.interface import ControlSpec, PolicyInput
@@ -187,8 +187,8 @@ def main() -> int:
         console.print(msg2)
         lines += ["", msg, "", msg2, ""]
     out = REPO / "benchmarks/results"
-    atomic_write_text(out / "eval_asap_conventions.json", json.dumps(results, indent=2) + "\n")
-    atomic_write_text(out / "eval_asap_conventions.md", "\n".join(lines) + "\n")
+    write_text_atomic(out / "eval_asap_conventions.json", json.dumps(results, indent=2) + "\n")
+    write_text_atomic(out / "eval_asap_conventions.md", "\n".join(lines) + "\n")
     console.print(f"wrote {out / 'eval_asap_conventions.json'} and .md")
     return 0
 

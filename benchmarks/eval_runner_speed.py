@@ -18,8 +18,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
-from rpgkit.eval.tables import atomic_write_text
 from rpgkit.motionlib import RobotMotion
 from rpgkit.policy.interface import ReferenceHoldPolicy
 from rpgkit.robot import load_robot
@@ -76,7 +76,7 @@ def main() -> None:
               f"({sim_seconds / med:.1f}x real time), baseline (MuJoCo servos, nstep) {med_b:.2f} s, "
               f"ratio {med / med_b:.2f} (medians of {args.reps})")
     out = REPO / "benchmarks/results/eval_runner_speed.json"
-    atomic_write_text(out, json.dumps(results, indent=2) + "\n")
+    write_text_atomic(out, json.dumps(results, indent=2) + "\n")
     print(f"wrote {out}")
 
 

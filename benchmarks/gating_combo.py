@@ -80,7 +80,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from rpgkit.deploy.commands import ScriptedTimeline
-    from rpgkit.deploy.pipeline import ControlPipeline, SimConfig, run_sim
+    from rpgkit.deploy.driver import SimConfig, run_sim
+    from rpgkit.deploy.pipeline import ControlPipeline
     from rpgkit.deploy.session import load_locomotion_slot, load_skill_library, plot_session
 
     curve = learning_curve(args.run, args.out)

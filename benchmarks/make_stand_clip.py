@@ -1,4 +1,4 @@
-"""Write ``datasets/samples/stand.npz``: the G1 (23-DOF, PBHC default pose) standing still for 10 s.
+"""Write ``rpgkit/assets/stand.npz``: the G1 (23-DOF, PBHC default pose) standing still for 10 s.
 
 The clip the rpgkit stand policy is trained to track (``rpgkit train experts --baseline``); the pelvis
 height puts the feet's contact spheres on the floor.
@@ -10,16 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
-from rpgkit.deploy.pipeline import MujocoSession, SimConfig
+from rpgkit.deploy.driver import SimConfig
 from rpgkit.motionlib import RobotMotion
 from rpgkit.robot import load_robot
 
-OUT = Path(__file__).resolve().parents[1] / "datasets" / "samples" / "stand.npz"
+OUT = Path(__file__).resolve().parents[1] / "rpgkit" / "assets" / "stand.npz"
 
 
 def main(seconds: float = 10.0, fps: float = 30.0) -> None:
     robot = load_robot("g1_23dof", gains="pbhc", default_pose="pbhc")
-    sim = MujocoSession(SimConfig())
+    sim = SimConfig().world()
     sim.reset(robot.default_joint_pos)
     z = float(sim.data.qpos[2])
     n = int(seconds * fps) + 1

@@ -1,5 +1,5 @@
 """Ship rpgkit's stand policy: strip an expert checkpoint of ``rpgkit train experts`` (stand clip) to what
-``ExpertPolicy`` needs and write ``datasets/policies/stand.pt``; then check it in the pipeline's MuJoCo
+``ExpertPolicy`` needs and write ``rpgkit/assets/stand.pt``; then check it in the pipeline's MuJoCo
 session (500 Hz explicit PD): how long it stands, against the zero-action PD stance measured in the
 same run.
 
@@ -15,29 +15,26 @@ import numpy as np
 import torch
 
 REPO = Path(__file__).resolve().parents[1]
-OUT = REPO / "datasets" / "policies" / "stand.pt"
+OUT = REPO / "rpgkit" / "assets" / "stand.pt"
 KEEP = ("actor_state_dict", "obs_layout", "joint_names", "skill", "kp", "kd", "action_scale", "default_joint_pos",
         "robot", "gains", "config", "iteration", "git_revision", "actor_hidden_dims", "activation", "version")
 
 
 def stand_time(policy, seconds: float) -> float:
     """Seconds until the first fall (or ``seconds``) with ``policy`` in the locomotion slot, no command."""
-    from rpgkit.deploy.pipeline import MujocoSession, PipelineStep, SimConfig
+    from rpgkit.deploy.driver import SimConfig
     from rpgkit.policy.interface import PolicyInput
 
-    sim = MujocoSession(SimConfig())
+    sim = SimConfig().world()
     sim.reset(policy.control.default_joint_pos)
     policy.reset()
     last = np.zeros(23)
     t = 0.0
     while t < seconds:
         m = sim.measure()
-        out = policy.act(PolicyInput(time=t, skill=0, joint_pos=m.joint_pos, joint_vel=m.joint_vel, root_pos=m.root_pos,
-                                     root_quat=m.root_quat, root_lin_vel_b=m.root_lin_vel_b,
-                                     root_ang_vel_b=m.root_ang_vel_b, projected_gravity=m.projected_gravity,
-                                     last_action=last))
+        out = policy.act(PolicyInput.of(m, time=t, skill=0, last_action=last))
         last = out.action
-        sim.apply(PipelineStep(None, None, out.joint_target, policy.control.kp, policy.control.kd), 0.02)
+        sim.step_pd(out.joint_target, policy.control.kp, policy.control.kd, 10)  # 0.02 s at 500 Hz
         t += 0.02
         if sim.fallen():
             break
@@ -59,7 +56,7 @@ def main() -> None:
     slim = {k: ck[k] for k in KEEP if k in ck}
     OUT.parent.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(slim, OUT)
-    stand = StandLocomotion(load_tracking_policy(OUT, motions=REPO / "datasets/samples/stand.npz"))
+    stand = StandLocomotion(load_tracking_policy(OUT, motions=REPO / "rpgkit/assets/stand.npz"))
     zero = ZeroActionPolicy(load_robot("g1_23dof", gains="pbhc", default_pose="pbhc"))
     ts, tz = stand_time(stand, args.seconds), stand_time(zero, args.seconds)
     print(f"wrote {OUT} ({OUT.stat().st_size / 1e6:.2f} MB, iteration {slim.get('iteration')}); "

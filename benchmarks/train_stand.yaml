@@ -1,5 +1,5 @@
 # rpgkit's own stand policy (the pipeline's default locomotion slot): an expert tracking
-# datasets/samples/stand.npz, trained with `rpgkit train experts --baseline --config benchmarks/train_stand.yaml`.
+# rpgkit/assets/stand.npz, trained with `rpgkit train experts --baseline --config benchmarks/train_stand.yaml`.
 # Small MLPs (the checkpoint ships in datasets/policies/) and a low initial action noise: standing needs
 # little exploration, and 0.8 rad-scale noise makes every early episode a fall.
 num_envs: 32

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rpgkit.deploy.pipeline import MujocoSession, SimConfig
+from rpgkit.deploy.driver import SimConfig
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.interface import PolicyInput
 from rpgkit.policy.locomotion import AsapDecLocoPolicy, OnnxLocomotionPolicy, load_locomotion
@@ -82,7 +82,7 @@ def test_dec_loco_rejects_other_onnx(rpgkit_data):
 def test_dec_loco_stands_and_walks_in_mujoco(dec_loco_path, robot23):
     loco = load_locomotion(str(dec_loco_path), robot23)
     assert isinstance(loco, AsapDecLocoPolicy)
-    sim = MujocoSession(SimConfig())
+    sim = SimConfig().world()
     sim.reset(loco.control.default_joint_pos)
     last = np.zeros(23)
     xs = []
@@ -101,8 +101,7 @@ def test_dec_loco_stands_and_walks_in_mujoco(dec_loco_path, robot23):
             )
         )
         last = out.action
-        step_out = type("S", (), {"kp": loco.control.kp, "kd": loco.control.kd, "joint_target": out.joint_target})
-        sim.apply(step_out, 0.02)
+        sim.step_pd(out.joint_target, loco.control.kp, loco.control.kd, 10)  # 0.02 s at 500 Hz
         assert not sim.fallen(), f"fell at {step * 0.02:.2f} s"
         xs.append(sim.measure().root_pos[0])
     assert abs(xs[149] - xs[0]) < 0.15  # standing: little drift
@@ -148,7 +147,7 @@ def test_rpgkit_locomotion_onnx_round_trip(tmp_path, robot23):
 
 @pytest.mark.slow
 def test_shipped_stand_policy_stands():
-    """rpgkit's own stand policy (datasets/policies/stand.pt) in the locomotion slot stands in MuJoCo."""
+    """rpgkit's own stand policy (rpgkit/assets/stand.pt) in the locomotion slot stands in MuJoCo."""
     import sys
     from pathlib import Path
 

@@ -6,19 +6,12 @@ import numpy as np
 import pytest
 
 from rpgkit.deploy.commands import ControlCommand, ScriptedTimeline
-from rpgkit.deploy.pipeline import (
-    ControlPipeline,
-    Mode,
-    PipelineConfig,
-    RobotMeasurement,
-    SimConfig,
-    SkillEntry,
-    SkillLibrary,
-    run_sim,
-)
+from rpgkit.deploy.driver import SimConfig, run_sim
+from rpgkit.deploy.pipeline import ControlPipeline, Mode, PipelineConfig, SkillEntry, SkillLibrary
 from rpgkit.errors import UnknownNameError
 from rpgkit.motionlib import RobotMotion
 from rpgkit.policy.interface import ControlSpec, PolicyOutput
+from rpgkit.robot import RobotMeasurement
 from rpgkit.tracking.reference import ReferenceClip
 
 

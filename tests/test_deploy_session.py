@@ -14,8 +14,9 @@ from test_gating_policy import expert_checkpoint
 
 from rpgkit.deploy.bridge import BridgeMode, RobotBridge, standing_lowstate
 from rpgkit.deploy.commands import ScriptedTimeline
+from rpgkit.deploy.driver import run_robot
 from rpgkit.deploy.pipeline import ControlPipeline, Mode
-from rpgkit.deploy.session import command_source, load_skill_library, run_robot
+from rpgkit.deploy.session import command_source, load_skill_library
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import load_motion
 

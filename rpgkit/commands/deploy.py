@@ -59,7 +59,7 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rich.console import Console
 
-            from rpgkit.deploy.pipeline import SimConfig, run_sim
+            from rpgkit.deploy.driver import SimConfig, run_sim
             from rpgkit.deploy.session import write_report
 
             skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)
@@ -120,7 +120,7 @@ def register(app: typer.Typer) -> None:
         """Run the pipeline on a Unitree G1 through unitree_sdk2py (dry run by default)."""
         with user_errors():
             from rpgkit.deploy.bridge import DryRunDds, RobotBridge, UnitreeSdk2Dds, standing_lowstate
-            from rpgkit.deploy.session import run_robot
+            from rpgkit.deploy.driver import run_robot
             from rpgkit.robot import load_robot
 
             skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)

@@ -33,7 +33,7 @@ from typing import Protocol
 import numpy as np
 
 from rpgkit.errors import RpgkitError
-from rpgkit.robot import Robot, load_robot
+from rpgkit.robot import Robot, RobotMeasurement, load_robot, projected_gravity_wxyz
 
 NUM_MOTORS = 29  # G1 motor indices 0..28 follow rpgkit's g1_29dof joint order
 HG_MOTOR_SLOTS = 35  # unitree_hg LowCmd_/LowState_ carry 35 motor entries; the G1 uses the first 29
@@ -251,25 +251,6 @@ class BridgeStatus:
     torque_clipped: int = 0  # joints whose target was moved to respect the torque limit this step
 
 
-@dataclass(frozen=True)
-class JointState:
-    """Robot state in the policy's joint order (what the pipeline needs to build observations)."""
-
-    stamp: float
-    joint_pos: np.ndarray
-    joint_vel: np.ndarray
-    root_quat: np.ndarray  # wxyz
-    root_ang_vel_b: np.ndarray
-    projected_gravity: np.ndarray
-
-
-def projected_gravity_wxyz(quat: np.ndarray) -> np.ndarray:
-    """Gravity direction (0, 0, -1) in the body frame of orientation ``quat`` (wxyz)."""
-    w, x, y, z = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
-    # third row of R^T (R = rotation body->world) times -1
-    return -np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
-
-
 @dataclass
 class RobotBridge:
     """Targets in, safe motor commands out. Call :meth:`command` at the policy rate and :meth:`step`
@@ -296,18 +277,23 @@ class RobotBridge:
     def mode(self) -> BridgeMode:
         return self._mode
 
-    def state(self) -> JointState | None:
+    def state(self) -> RobotMeasurement | None:
+        """The newest robot state in the policy's joint order; root position and linear velocity are
+        unknown on the robot (zeros)."""
         s = self.dds.read_lowstate()
         if s is None:
             return None
         jm = self.joint_map
-        return JointState(
-            s.stamp,
-            jm.from_motors(s.q),
-            jm.from_motors(s.dq),
-            s.imu_quat.copy(),
-            s.gyro.copy(),
-            projected_gravity_wxyz(s.imu_quat),
+        z = np.zeros(3)
+        return RobotMeasurement(
+            joint_pos=jm.from_motors(s.q),
+            joint_vel=jm.from_motors(s.dq),
+            root_pos=z,
+            root_quat=s.imu_quat.copy(),
+            root_lin_vel_b=z.copy(),
+            root_ang_vel_b=s.gyro.copy(),
+            projected_gravity=projected_gravity_wxyz(s.imu_quat),
+            stamp=s.stamp,
         )
 
     def command(self, joint_target: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
@@ -391,7 +377,6 @@ __all__ = [
     "DdsLayer",
     "DryRunDds",
     "JointMap",
-    "JointState",
     "LowState",
     "MotorCommand",
     "RobotBridge",

@@ -12,26 +12,25 @@
   then back to locomotion. A skill whose clip ended replays only after its button is pressed again;
 - **damping** after an e-stop (latched): zero stiffness, damping ``damping_kd``.
 
-It sees the robot only through :class:`RobotMeasurement` and returns PD targets with their gains, so
-the same object drives MuJoCo (:func:`run_sim`) and the real robot (:class:`~rpgkit.deploy.bridge.RobotBridge`).
+It sees the robot only through a :class:`~rpgkit.robot.RobotMeasurement` and returns PD targets with their
+gains, so the same object drives MuJoCo and the real robot (the plants of :mod:`rpgkit.deploy.driver`).
 """
 
 from __future__ import annotations
 
 import enum
 import os
-import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from rpgkit.deploy.commands import CommandSource, ControlCommand
+from rpgkit.deploy.commands import ControlCommand
 from rpgkit.errors import RpgkitError, UnknownNameError
 from rpgkit.policy.interface import ControlSpec, Policy, PolicyInput
 from rpgkit.policy.loader import load_policy
-from rpgkit.robot import load_robot
+from rpgkit.robot import RobotMeasurement
 from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 
@@ -112,20 +111,6 @@ class SkillLibrary:
             clip = ReferenceClip(load_reference(resolve(str(it["motion"]))), name=str(it["name"]))
             entries.append(SkillEntry(str(it["name"]), policy, 0, clip))
         return cls(tuple(entries))
-
-
-@dataclass(frozen=True)
-class RobotMeasurement:
-    """Robot state for one control step (policy joint order; rad, rad/s, m, m/s; quaternion wxyz).
-    On the real robot ``root_pos`` and ``root_lin_vel_b`` are unknown (zeros)."""
-
-    joint_pos: np.ndarray
-    joint_vel: np.ndarray
-    root_pos: np.ndarray
-    root_quat: np.ndarray
-    root_lin_vel_b: np.ndarray
-    root_ang_vel_b: np.ndarray
-    projected_gravity: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -224,20 +209,7 @@ class ControlPipeline:
         last = self._last_action.get(id(policy))
         if last is None:
             last = np.zeros(len(self.joint_names))
-        return PolicyInput(
-            time=t,
-            skill=skill,
-            joint_pos=meas.joint_pos,
-            joint_vel=meas.joint_vel,
-            root_pos=meas.root_pos,
-            root_quat=meas.root_quat,
-            root_lin_vel_b=meas.root_lin_vel_b,
-            root_ang_vel_b=meas.root_ang_vel_b,
-            projected_gravity=meas.projected_gravity,
-            last_action=last,
-            reference=ref,
-            num_skills=num_skills,
-        )
+        return PolicyInput.of(meas, time=t, skill=skill, last_action=last, reference=ref, num_skills=num_skills)
 
     def _start_blend(self, now: float, duration: float) -> None:
         self._blend_from = self._prev if duration > 0 else None
@@ -375,268 +347,3 @@ class ControlPipeline:
                     err = float(np.mean(np.abs(np.asarray(meas.joint_pos) - out.reference_joint_pos)))
                     if err < self.config.settle_error:
                         ev.settle_time = now
-
-
-# ------------------------------------------------------------------------------------------------
-# MuJoCo session
-# ------------------------------------------------------------------------------------------------
-
-
-def _quat_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    u = np.array([x, y, z])
-    return v * (2.0 * w * w - 1.0) - 2.0 * w * np.cross(u, v) + 2.0 * u * np.dot(u, v)
-
-
-@dataclass(frozen=True)
-class SimConfig:
-    """The MuJoCo side of ``rpgkit deploy sim``.
-
-    Attributes:
-        variant: simulated robot.
-        sim_dt: physics step [s]; the PD loop runs at this rate (0.002 = 500 Hz, as PBHC's sim2sim).
-        fall_height: a fall is the pelvis below this [m] ...
-        fall_tilt: ... or the horizontal projected gravity above this (0.8 ~ 53 deg).
-        reset_on_fall: put the robot back on its feet after a fall (counted) and go on.
-        video_fps: frames per second of the offscreen video (rounded to a divisor of the control rate).
-        width, height: video size [px].
-        realtime: pace the loop to wall-clock time (viewer mode).
-    """
-
-    variant: str = "g1_23dof"
-    sim_dt: float = 0.002
-    fall_height: float = 0.35
-    fall_tilt: float = 0.8
-    reset_on_fall: bool = True
-    video_fps: int = 25
-    width: int = 640
-    height: int = 480
-    realtime: bool = False
-
-
-class MujocoSession:
-    """One simulated G1 with an explicit PD torque loop at ``sim_dt`` (torque actuators)."""
-
-    def __init__(self, config: SimConfig = SimConfig()) -> None:
-        import copy
-
-        import mujoco
-
-        self.config = config
-        self.robot = load_robot(config.variant, actuator="motor", sim_dt=config.sim_dt)
-        self.model = copy.deepcopy(self.robot.mj_model)
-        self.data = mujoco.MjData(self.model)
-        self.idx = self.robot.mj_indices(self.model)
-        self._mj = mujoco
-
-    def reset(self, joint_pos: np.ndarray | None = None) -> None:
-        mj, m, d, idx = self._mj, self.model, self.data, self.idx
-        mj.mj_resetData(m, d)
-        d.qpos[:7] = [0.0, 0.0, self.robot.default_root_height, 1.0, 0.0, 0.0, 0.0]
-        d.qpos[idx.qpos] = self.robot.default_joint_pos if joint_pos is None else joint_pos
-        mj.mj_kinematics(m, d)
-        geoms = idx.foot_geoms.reshape(-1)
-        d.qpos[2] -= np.min(d.geom_xpos[geoms, 2] - m.geom_size[geoms, 0])  # feet on the floor
-        mj.mj_forward(m, d)
-
-    def measure(self) -> RobotMeasurement:
-        d, idx = self.data, self.idx
-        q = d.qpos[3:7].copy()
-        return RobotMeasurement(
-            d.qpos[idx.qpos].copy(),
-            d.qvel[idx.qvel].copy(),
-            d.qpos[:3].copy(),
-            q,
-            _quat_rotate_inverse(q, d.qvel[:3]),
-            d.qvel[3:6].copy(),
-            _quat_rotate_inverse(q, np.array([0.0, 0.0, -1.0])),
-        )
-
-    def apply(self, out: PipelineStep, duration: float) -> np.ndarray:
-        """Hold ``out``'s PD target for ``duration`` s; returns the mean torque (J,) [N m]."""
-        mj, m, d, idx = self._mj, self.model, self.data, self.idx
-        n = max(1, round(duration / self.config.sim_dt))
-        effort = self.robot.effort_limit
-        tau_sum = np.zeros(len(idx.qpos))
-        for _ in range(n):
-            tau = out.kp * (out.joint_target - d.qpos[idx.qpos]) - out.kd * d.qvel[idx.qvel]
-            tau = np.clip(tau, -effort, effort)
-            d.ctrl[idx.actuator] = tau
-            mj.mj_step(m, d)
-            tau_sum += tau
-        return tau_sum / n
-
-    def fallen(self) -> bool:
-        meas = self.measure()
-        c = self.config
-        return bool(meas.root_pos[2] < c.fall_height or np.linalg.norm(meas.projected_gravity[:2]) > c.fall_tilt)
-
-
-@dataclass
-class SessionReport:
-    """What ``rpgkit deploy sim`` measured."""
-
-    duration: float
-    falls: list[float]
-    events: list[SwitchEvent]
-    arrays: dict[str, np.ndarray] = field(default_factory=dict)
-    skills: tuple[str, ...] = ()
-
-    def summary(self) -> dict:
-        def ms(x):
-            return None if x is None else round(1000 * x, 1)
-
-        return {
-            "duration_s": round(self.duration, 3),
-            "falls": len(self.falls),
-            "fall_times_s": [round(t, 2) for t in self.falls],
-            "switches": [
-                {
-                    "time_s": round(e.time, 3),
-                    "from": e.source,
-                    "to": e.target,
-                    "response_ms": ms(e.response_latency),
-                    "settle_ms": ms(e.settle_latency),
-                }
-                for e in self.events
-            ],
-        }
-
-
-class _VideoWriter:
-    def __init__(self, session: MujocoSession, path: Path, fps: int) -> None:
-        import imageio
-
-        mj = session._mj
-        self.session = session
-        self.renderer = mj.Renderer(session.model, session.config.height, session.config.width)
-        self.cam = mj.MjvCamera()
-        self.cam.type = mj.mjtCamera.mjCAMERA_TRACKING
-        self.cam.trackbodyid = session.idx.body[0] if len(session.idx.body) else 1
-        self.cam.distance, self.cam.elevation, self.cam.azimuth = 3.0, -15.0, 135.0
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-        self.path = path
-        self.writer = imageio.get_writer(str(self.tmp), fps=fps, macro_block_size=1)
-
-    def frame(self, label: str) -> None:
-        import cv2
-
-        self.renderer.update_scene(self.session.data, self.cam)
-        img = np.ascontiguousarray(self.renderer.render())
-        cv2.putText(img, label, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2, cv2.LINE_AA)
-        self.writer.append_data(img)
-
-    def close(self, ok: bool) -> None:
-        self.writer.close()
-        self.renderer.close()
-        if ok:
-            os.replace(self.tmp, self.path)
-        elif self.tmp.exists():
-            self.tmp.unlink()
-
-
-def run_sim(
-    pipeline: ControlPipeline,
-    source: CommandSource,
-    config: SimConfig = SimConfig(),
-    *,
-    duration: float | None = None,
-    video: str | os.PathLike | None = None,
-    viewer: bool = False,
-    progress=None,
-) -> SessionReport:
-    """Drive ``pipeline`` in MuJoCo from ``source`` until it says quit (or ``duration`` s).
-
-    Records per control step: time, mode, skill, joint targets/positions, root position, torques,
-    gate weights. ``video`` writes an offscreen MP4 (atomically); ``viewer`` opens MuJoCo's passive
-    viewer (needs a display) and paces the loop to real time.
-    """
-    session = MujocoSession(config)
-    if tuple(session.robot.joint_names) != pipeline.joint_names:
-        raise RpgkitError(f"the pipeline's joint order differs from the simulated {config.variant}")
-    cdt = pipeline.config.control_dt
-    frame_every = max(1, round(1.0 / (config.video_fps * cdt)))
-    session.reset(pipeline.locomotion.control.default_joint_pos)
-    pipeline.reset()
-    writer = _VideoWriter(session, Path(video), round(1 / (frame_every * cdt))) if video else None
-    handle = None
-    if viewer:
-        import mujoco.viewer
-
-        handle = mujoco.viewer.launch_passive(session.model, session.data)
-    rec: dict[str, list] = {
-        k: []
-        for k in (
-            "time",
-            "mode",
-            "skill",
-            "joint_target",
-            "joint_pos",
-            "root_pos",
-            "torque",
-            "gate_weights",
-            "ref_joint_pos",
-        )
-    }
-    falls: list[float] = []
-    step, ok, fallen_now = 0, False, False
-    wall0 = _time.perf_counter()
-    try:
-        while True:
-            now = step * cdt
-            cmd = source.poll(now)
-            if cmd.quit or (duration is not None and now >= duration):
-                break
-            meas = session.measure()
-            out = pipeline.step(now, cmd, meas)
-            tau = session.apply(out, cdt)
-            rec["time"].append(now)
-            rec["mode"].append(out.mode.value)
-            rec["skill"].append(out.skill or "")
-            rec["joint_target"].append(out.joint_target)
-            rec["joint_pos"].append(meas.joint_pos)
-            rec["root_pos"].append(meas.root_pos)
-            rec["torque"].append(tau)
-            rec["gate_weights"].append(out.gate_weights)
-            rec["ref_joint_pos"].append(out.reference_joint_pos)
-            if writer is not None and step % frame_every == 0:
-                label = f"{now:5.2f}s  {out.mode.value}" + (f": {out.skill}" if out.skill else "")
-                writer.frame(label + ("  FALL" if fallen_now else ""))
-            if session.fallen():
-                if not fallen_now:
-                    falls.append(now + cdt)
-                fallen_now = True
-                if config.reset_on_fall:
-                    session.reset(pipeline.locomotion.control.default_joint_pos)
-                    pipeline.reset(clear_events=False)
-                    fallen_now = False
-            else:
-                fallen_now = False
-            if handle is not None:
-                if not handle.is_running():
-                    break
-                handle.sync()
-            if config.realtime or handle is not None:
-                lag = (step + 1) * cdt - (_time.perf_counter() - wall0)
-                if lag > 0:
-                    _time.sleep(lag)
-            if progress is not None:
-                progress(now)
-            step += 1
-        ok = True
-    finally:
-        if writer is not None:
-            writer.close(ok)
-        if handle is not None:
-            handle.close()
-        source.close()
-    arrays: dict[str, np.ndarray] = {}
-    for k, v in rec.items():
-        if k in ("gate_weights", "ref_joint_pos"):  # only some steps have them: NaN elsewhere
-            width = next((len(x) for x in v if x is not None), None)
-            if width is not None:
-                arrays[k] = np.asarray([np.full(width, np.nan) if x is None else x for x in v])
-            continue
-        arrays[k] = np.asarray(v)
-    return SessionReport(step * cdt, falls, list(pipeline.events), arrays, pipeline.skills.names)

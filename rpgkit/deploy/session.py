@@ -3,6 +3,7 @@ source; plus the report plot. The ``rpgkit deploy`` commands are thin wrappers a
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import replace
@@ -10,9 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rpgkit.assets import STAND_CLIP, STAND_POLICY, asset
+from rpgkit.atomic import atomic_path, write_text_atomic
 from rpgkit.deploy import commands as C
-from rpgkit.deploy.bridge import BridgeMode
-from rpgkit.deploy.pipeline import RobotMeasurement, SessionReport, SkillEntry, SkillLibrary
+from rpgkit.deploy.driver import SessionReport
+from rpgkit.deploy.pipeline import SkillEntry, SkillLibrary
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.checkpoint import folder_checkpoint
 from rpgkit.policy.locomotion import load_locomotion
@@ -77,20 +80,17 @@ class StandLocomotion:
 def load_locomotion_slot(spec: str, robot=None):
     """``stand`` (the shipped rpgkit stand policy), an rpgkit stand-expert checkpoint, an rpgkit locomotion
     ONNX, or ASAP's ``dec_loco`` ONNX."""
-    repo = Path(__file__).resolve().parents[2]
-    if spec == "stand":
-        ck = repo / "datasets" / "policies" / "stand.pt"
+    path = Path(spec)
+    if spec != "stand" and path.suffix != ".pt" and not path.is_dir():
+        return load_locomotion(spec, robot)
+    with asset(STAND_CLIP) as clip, contextlib.ExitStack() as stack:
+        ck = stack.enter_context(asset(STAND_POLICY)) if spec == "stand" else path
         if not ck.is_file():
             raise RpgkitError(
                 f"the shipped stand policy {ck} is missing; train one with "
-                "`rpgkit train experts --motions datasets/samples/stand.npz --baseline` "
-                "or pass --locomotion PATH"
+                "`rpgkit train experts --motions rpgkit/assets/stand.npz --baseline` or pass --locomotion PATH"
             )
-        return StandLocomotion(load_tracking_policy(ck, motions=repo / "datasets" / "samples" / "stand.npz"))
-    path = Path(spec)
-    if path.suffix == ".pt" or path.is_dir():
-        return StandLocomotion(load_tracking_policy(path, motions=repo / "datasets" / "samples" / "stand.npz"))
-    return load_locomotion(spec, robot)
+        return StandLocomotion(load_tracking_policy(ck, motions=clip))
 
 
 def command_source(script: str | None, keyboard: bool, gamepad: str | None, skills: tuple[str, ...]):
@@ -108,11 +108,7 @@ def command_source(script: str | None, keyboard: bool, gamepad: str | None, skil
 
 def write_report(report: SessionReport, json_path: str | os.PathLike | None, plot_path: str | os.PathLike | None):
     if json_path:
-        p = Path(json_path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(".tmp")
-        tmp.write_text(json.dumps(report.summary(), indent=2))
-        os.replace(tmp, p)
+        write_text_atomic(json_path, json.dumps(report.summary(), indent=2))
     if plot_path:
         plot_session(report, plot_path)
 
@@ -152,59 +148,7 @@ def plot_session(report: SessionReport, path: str | os.PathLike, title: str = ""
             axr.legend(loc="upper right", fontsize=8, ncol=n)
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    return p
-
-
-def run_robot(
-    pipeline, bridge, source, *, duration: float | None = None, substeps: int = 10, clock=None, sleep=None, on_step=None
-) -> dict:
-    """Drive the real (or dry-run) robot: the pipeline at its control rate, ``substeps`` bridge steps
-    (safety checks + one published command each) per control step, paced by ``clock``/``sleep``.
-
-    An e-stop command latches the bridge's e-stop; a bridge fault stops the pipeline's skills too
-    (damping). Returns counts of the bridge modes seen.
-    """
-    import time
-
-    clock = clock or time.monotonic
-    sleep = sleep or time.sleep
-    cdt = pipeline.config.control_dt
-    seen: dict[str, int] = {}
-    t0 = clock()
-    step = 0
-    try:
-        while True:
-            now = step * cdt
-            cmd = source.poll(now)
-            if cmd.quit or (duration is not None and now >= duration):
-                break
-            st = bridge.state()
-            if cmd.estop:
-                bridge.estop("e-stop command")
-            if st is not None:
-                z = np.zeros(3)
-                meas = RobotMeasurement(
-                    st.joint_pos, st.joint_vel, z, st.root_quat, z, st.root_ang_vel_b, st.projected_gravity
-                )
-                out = pipeline.step(now, cmd, meas)
-                bridge.command(out.joint_target, out.kp, out.kd)
-            for k in range(substeps):
-                status = bridge.step()
-                seen[status.mode.value] = seen.get(status.mode.value, 0) + 1
-                wait = t0 + now + (k + 1) * cdt / substeps - clock()
-                if wait > 0:
-                    sleep(wait)
-            if bridge.mode in (BridgeMode.DAMPING, BridgeMode.ESTOP) and pipeline.mode.value != "damping":
-                pipeline.step(now, type(cmd)(estop=True), meas) if st is not None else None
-            if on_step is not None:
-                on_step(now, bridge.mode)
-            step += 1
-    finally:
-        source.close()
-        bridge.dds.publish_lowcmd(bridge.damping_command())  # leave the robot in damping
-        bridge.dds.close()
-    return seen
+    return Path(path)

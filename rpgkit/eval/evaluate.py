@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.errors import RpgkitError
 from rpgkit.eval import metrics
 from rpgkit.eval import tables as tables_mod
 from rpgkit.eval.plots import plot_gating, plot_tracking
 from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
-from rpgkit.eval.tables import atomic_write_text
 from rpgkit.eval.video import RolloutVideo
 from rpgkit.motionlib.ground import grounded
 from rpgkit.policy.interface import Policy, PolicyInput, PolicyOutput, SwitchingPolicy
@@ -197,7 +197,7 @@ class Evaluation:
         return out
 
     def save_json(self, path: str | Path) -> Path:
-        return atomic_write_text(path, json.dumps(_finite(self.to_json()), indent=2) + "\n")
+        return write_text_atomic(path, json.dumps(_finite(self.to_json()), indent=2) + "\n")
 
 
 def _finite(x):
@@ -253,7 +253,7 @@ class ResultCache:
         self.entries[key] = value
         if self.path is not None:
             doc = {"fingerprint": self.fingerprint, "entries": self.entries}
-            atomic_write_text(self.path, json.dumps(_finite(doc)) + "\n")
+            write_text_atomic(self.path, json.dumps(_finite(doc)) + "\n")
 
 
 def _trial_seed(seed: int, *parts: int) -> int:
@@ -414,7 +414,7 @@ def run_eval(
         written.append(ev.save_json(json_out))
         cache_path.unlink(missing_ok=True)
     if md_out is not None:
-        written.append(tables_mod.atomic_write_text(md_out, tables_mod.markdown_report(result, names)))
+        written.append(write_text_atomic(md_out, tables_mod.markdown_report(result, names)))
     if recorder is not None and (p := recorder.write()) is not None:
         written.append(p)
     if plots is not None:

@@ -5,11 +5,11 @@ Both write PNGs with matplotlib's Agg backend (no display needed) through a temp
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from rpgkit.atomic import atomic_path
 
 # Joints shown by default in a tracking plot: the ones a kick or jump moves most.
 DEFAULT_PLOT_JOINTS = ("left_hip_pitch_joint", "left_knee_joint", "right_hip_pitch_joint", "right_knee_joint",
@@ -18,14 +18,10 @@ DEFAULT_PLOT_JOINTS = ("left_hip_pitch_joint", "left_knee_joint", "right_hip_pit
 
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
     finally:
-        Path(tmp).unlink(missing_ok=True)
         import matplotlib.pyplot as plt
 
         plt.close(fig)

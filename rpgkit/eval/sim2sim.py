@@ -15,7 +15,7 @@ clip ends or the robot falls. The policy is seen only through :class:`~rpgkit.po
 from __future__ import annotations
 
 import collections
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import mujoco
@@ -24,6 +24,7 @@ import numpy as np
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.interface import Policy, PolicyInput
 from rpgkit.robot import Robot, load_robot
+from rpgkit.sim import PdWorld
 from rpgkit.tracking.reference import ReferenceClip
 
 # Uniform noise half-widths at noise level 1 (HumanoidVerse's actor noise scales), physical units.
@@ -150,15 +151,8 @@ class Rollout:
         return [int(np.searchsorted(t, ts - 1e-9)) for ts in self.schedule.switch_times if ts <= t[-1] + 1e-9]
 
 
-def _quat_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``R(q)^T v`` for a wxyz quaternion."""
-    w, x, y, z = q
-    u = np.array([x, y, z])
-    return v * (2.0 * w * w - 1.0) - 2.0 * w * np.cross(u, v) + 2.0 * u * np.dot(u, v)
-
-
 class Sim2SimRunner:
-    """Steps one MuJoCo world for a policy over a skill schedule; see the module docstring."""
+    """Steps one :class:`~rpgkit.sim.PdWorld` for a policy over a skill schedule; see the module docstring."""
 
     def __init__(self, clips: list[ReferenceClip], config: Sim2SimConfig = Sim2SimConfig(),
                  robot: Robot | None = None) -> None:
@@ -166,77 +160,33 @@ class Sim2SimRunner:
             raise RpgkitError("the sim2sim runner needs at least one reference clip")
         self.config = config
         self.clips = clips
-        self.robot = robot if robot is not None else load_robot(config.variant, actuator="motor",
-                                                                sim_dt=config.sim_dt)
-        if self.robot.config.actuator != "motor":
-            raise RpgkitError("the sim2sim runner closes its own PD loop: build the robot with actuator='motor'")
-        self.model = _copy_model(self.robot.mj_model)
-        self.model.opt.timestep = config.sim_dt
-        floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        self.idx = self.robot.mj_indices(self.model)
-        for g in [floor, *self.idx.foot_geoms.reshape(-1).tolist()]:
-            self.model.geom_friction[g, 0] = config.friction
-        self.data = mujoco.MjData(self.model)
+        robot = robot if robot is not None else load_robot(config.variant, actuator="motor", sim_dt=config.sim_dt)
+        self.world = PdWorld(robot, sim_dt=config.sim_dt, friction=config.friction, imu_body=config.imu_body,
+                             control_delay=config.control_delay, fall_tilt=config.fall_tilt,
+                             fall_height=config.fall_height)
+        self.robot, self.model, self.data, self.idx = robot, self.world.model, self.world.data, self.world.idx
         self._rng = np.random.default_rng(config.seed)
-        self._imu_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, config.imu_body)
-        if self._imu_body < 0:
-            from rpgkit.errors import UnknownNameError
-
-            raise UnknownNameError("IMU body name", config.imu_body, self.robot.body_names)
-        self._foot_site_z = None
 
     # -- state ------------------------------------------------------------------------------------
     def _reset(self, clip: ReferenceClip) -> None:
-        m, d, idx = self.model, self.data, self.idx
-        mujoco.mj_resetData(m, d)
         if self.config.init == "default":
-            d.qpos[:7] = [0.0, 0.0, self.robot.default_root_height, 1.0, 0.0, 0.0, 0.0]
-            d.qpos[idx.qpos] = self.robot.default_joint_pos
-        else:
-            ref = clip.state(0.0)
-            d.qpos[:3] = ref.root_pos
-            d.qpos[3:7] = ref.root_quat
-            d.qpos[idx.qpos] = np.clip(ref.joint_pos, self.robot.joint_lower, self.robot.joint_upper)
-            d.qvel[:3] = ref.root_lin_vel_w
-            d.qvel[3:6] = _quat_rotate_inverse(ref.root_quat, ref.root_ang_vel_w)
-            d.qvel[idx.qvel] = ref.joint_vel
-        # Put the lowest foot contact sphere on the floor (clips are not always grounded exactly).
-        mujoco.mj_kinematics(m, d)
-        geoms = idx.foot_geoms.reshape(-1)
-        lowest = np.min(d.geom_xpos[geoms, 2] - m.geom_size[geoms, 0])
-        d.qpos[2] -= lowest
-        mujoco.mj_forward(m, d)
+            self.world.reset()
+            return
+        ref = clip.state(0.0)
+        self.world.reset(np.clip(ref.joint_pos, self.robot.joint_lower, self.robot.joint_upper), ref.root_pos,
+                         ref.root_quat, joint_vel=ref.joint_vel, root_lin_vel_w=ref.root_lin_vel_w,
+                         root_ang_vel_w=ref.root_ang_vel_w)
 
     def _measure(self, last_action: np.ndarray, skill: int, t_skill: float, clip: ReferenceClip,
                  segment: int) -> PolicyInput:
-        d, idx = self.data, self.idx
-        quat = d.qpos[3:7].copy()
-        ang_vel_b = d.qvel[3:6].copy()
-        if self.config.imu_body != "pelvis":
-            quat = d.xquat[self._imu_body].copy()
-            vel = np.empty(6)
-            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._imu_body, vel, 1)
-            ang_vel_b = vel[:3]
-        meas = {
-            "joint_pos": d.qpos[idx.qpos].copy(),
-            "joint_vel": d.qvel[idx.qvel].copy(),
-            "root_ang_vel_b": ang_vel_b,
-            "projected_gravity": _quat_rotate_inverse(quat, np.array([0.0, 0.0, -1.0])),
-        }
+        meas = self.world.measure()
         if self.config.obs_noise > 0:
-            for k, half in NOISE_HALF_WIDTH.items():
-                meas[k] = meas[k] + self._rng.uniform(-1, 1, meas[k].shape) * half * self.config.obs_noise
-        return PolicyInput(
-            time=t_skill, skill=skill, root_pos=d.qpos[:3].copy(), root_quat=quat,
-            root_lin_vel_b=_quat_rotate_inverse(quat, d.qvel[:3]), root_lin_vel_w=d.qvel[:3].copy(),
-            last_action=last_action, reference=clip.state(t_skill), num_skills=len(self.clips), segment=segment,
-            motion=clip.motion, **meas,
-        )
-
-    def _fallen(self) -> bool:
-        d = self.data
-        g = _quat_rotate_inverse(d.qpos[3:7], np.array([0.0, 0.0, -1.0]))
-        return bool(np.linalg.norm(g[:2]) > self.config.fall_tilt or d.qpos[2] < self.config.fall_height)
+            noisy = {k: getattr(meas, k) + self._rng.uniform(-1, 1, getattr(meas, k).shape) * half
+                     * self.config.obs_noise for k, half in NOISE_HALF_WIDTH.items()}
+            meas = replace(meas, **noisy)
+        return PolicyInput.of(meas, time=t_skill, skill=skill, last_action=last_action,
+                              reference=clip.state(t_skill), num_skills=len(self.clips), segment=segment,
+                              motion=clip.motion)
 
     # -- rollout ----------------------------------------------------------------------------------
     def run(self, policy: Policy, schedule: Schedule | None = None, recorder=None,
@@ -254,26 +204,21 @@ class Sim2SimRunner:
         for k in schedule.skills:
             if not 0 <= k < len(self.clips):
                 raise RpgkitError(f"schedule names skill {k}; the runner has {len(self.clips)} clips")
-        m, d, idx, cfg = self.model, self.data, self.idx, self.config
+        cfg = self.config
         ctrl = policy.control
         if tuple(ctrl.joint_names) != tuple(self.robot.joint_names):
             raise RpgkitError(f"policy {policy.name!r} joint order differs from the simulated {self.robot.variant}")
         substeps = round(ctrl.control_dt / cfg.sim_dt)
         if substeps < 1 or abs(substeps * cfg.sim_dt - ctrl.control_dt) > 1e-9:
             raise RpgkitError(f"control_dt {ctrl.control_dt} s is not a multiple of sim_dt {cfg.sim_dt} s")
-        delay_steps = round(cfg.control_delay / cfg.sim_dt)
         last = schedule.skills[-1]
         end_time = (schedule.switch_times[-1] if schedule.switch_times else 0.0) + self.clips[last].duration
         n_steps = int(np.floor(end_time / ctrl.control_dt + 1e-9)) + 1
-        effort = self.robot.effort_limit
-        qpos_i, qvel_i, act_i = (_as_slice(a) for a in (idx.qpos, idx.qvel, idx.actuator))
         self._reset(self.clips[schedule.skills[0]])
         policy.reset()
         rec: dict[str, list] = collections.defaultdict(list)
         last_action = np.zeros(len(ctrl.joint_names))
-        pending: collections.deque = collections.deque()
-        target = d.qpos[idx.qpos].copy()
-        fell, fall_time, step_count = False, None, 0
+        fell, fall_time = False, None
         for step in range(n_steps):
             t = step * ctrl.control_dt
             skill, start, seg = schedule.skill_at(t)
@@ -282,29 +227,17 @@ class Sim2SimRunner:
             out = policy.act(inp)
             last_action = np.asarray(out.action, dtype=np.float64)
             ctrl = policy.control
-            pending.append((step_count + delay_steps, np.asarray(out.joint_target, dtype=np.float64)))
-            ref = inp.reference
-            self._record(rec, t, skill, out, ref)
+            self._record(rec, t, skill, out, inp.reference)
             if recorder is not None:
-                recorder(m, d, step)
+                recorder(self.model, self.data, step)
             if step == n_steps - 1:
                 break
-            tau_sum = np.zeros(len(target))
-            kp, kd = ctrl.kp, ctrl.kd
-            for _ in range(substeps):
-                while pending and pending[0][0] <= step_count:
-                    target = pending.popleft()[1]
-                tau = np.clip(kp * (target - d.qpos[qpos_i]) - kd * d.qvel[qvel_i], -effort, effort)
-                d.ctrl[act_i] = tau
-                mujoco.mj_step(m, d)
-                tau_sum += tau
-                step_count += 1
-            rec["torque"].append(tau_sum / substeps)
-            if not fell and self._fallen():
+            rec["torque"].append(self.world.step_pd(out.joint_target, ctrl.kp, ctrl.kd, substeps))
+            if not fell and self.world.fallen():
                 fell, fall_time = True, t + ctrl.control_dt
                 if stop_on_fall:
                     break
-        rec["torque"].append(rec["torque"][-1] if rec["torque"] else np.zeros(len(target)))
+        rec["torque"].append(rec["torque"][-1] if rec["torque"] else np.zeros(len(ctrl.joint_names)))
         arrays = {k: np.asarray(v) for k, v in rec.items()}
         if any(g is None for g in rec.get("gate_weights", [])):
             arrays.pop("gate_weights", None)
@@ -338,16 +271,3 @@ class Sim2SimRunner:
         rec["ref_root_ang_vel_w"].append(ref.root_ang_vel_w)
         rec["ref_body_pos_w"].append(ref.body_pos_w)
         rec["ref_time"].append(ref.time)
-
-
-def _as_slice(index: np.ndarray):
-    """A contiguous index array as a slice (a view, no copy, on the per-physics-step path)."""
-    if index.size and np.all(np.diff(index) == 1):
-        return slice(int(index[0]), int(index[-1]) + 1)
-    return index
-
-
-def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
-    import copy
-
-    return copy.deepcopy(model)

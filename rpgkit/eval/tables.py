@@ -9,9 +9,6 @@ The input is the JSON layout of :meth:`rpgkit.eval.evaluate.Evaluation.to_json`:
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-from pathlib import Path
 
 from rich.table import Table
 
@@ -23,21 +20,6 @@ _TITLES = {
     "success": "Table II: Success rate of transition E_succ,{n}^(a->b)",
     "smoothness": "Table III: Smoothness while transition E_maccj [rad/s^2]",
 }
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temp file and a rename (never a half-written file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def _fmt(v, digits: int = 4) -> str:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
+
+from rpgkit.atomic import atomic_path
 
 
 class RolloutVideo:
@@ -50,15 +51,10 @@ class RolloutVideo:
             return None
         import imageio.v2 as imageio
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
-        try:
-            with imageio.get_writer(tmp, fps=self.fps, codec="libx264", macro_block_size=8) as w:
-                for f in self.frames:
-                    w.append_data(f)
-            os.replace(tmp, self.path)
-        finally:
-            tmp.unlink(missing_ok=True)
+        with atomic_path(self.path) as tmp, imageio.get_writer(tmp, fps=self.fps, codec="libx264",
+                                                                macro_block_size=8) as w:
+            for f in self.frames:
+                w.append_data(f)
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rpgkit.atomic import atomic_path
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 
@@ -106,9 +107,7 @@ def render_motion(motion: RobotMotion, path: str | os.PathLike, config: RenderCo
     if suffix not in VIDEO_SUFFIXES:
         raise RpgkitError(f"{path}: cannot render to {suffix!r}; valid: {list(VIDEO_SUFFIXES + SHEET_SUFFIXES)}")
     fps = float(config.fps or motion.fps)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{suffix}")
-    try:
+    with atomic_path(path) as tmp:
         if suffix == ".mp4":
             writer = imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=8, quality=7)
         else:
@@ -116,9 +115,6 @@ def render_motion(motion: RobotMotion, path: str | os.PathLike, config: RenderCo
         with writer:
             for image in iter_frames(motion, config):
                 writer.append_data(image)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
@@ -152,13 +148,8 @@ def render_sheet(motion: RobotMotion, path: str | os.PathLike, num: int = 8, col
     blank = np.zeros_like(tiles[0])
     tiles += [blank] * (rows * cols - num)
     sheet = np.concatenate([np.concatenate(tiles[r * cols:(r + 1) * cols], axis=1) for r in range(rows)], axis=0)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
+    with atomic_path(path) as tmp:
         imageio.imwrite(tmp, sheet, format="png")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -15,7 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from rpgkit.errors import RpgkitError
-from rpgkit.robot import Robot, load_robot
+from rpgkit.robot import Robot, RobotMeasurement, load_robot
 from rpgkit.tracking.reference import ReferenceState
 
 
@@ -87,6 +87,16 @@ class PolicyInput:
     segment: int = 0
     root_lin_vel_w: np.ndarray | None = None
     motion: object | None = None
+
+    @classmethod
+    def of(cls, meas: RobotMeasurement, *, time: float, skill: int, last_action: np.ndarray,
+           reference: ReferenceState | None = None, num_skills: int = 1, segment: int = 0,
+           motion: object | None = None) -> PolicyInput:
+        """The policy's view of a measured robot state at reference time ``time``."""
+        return cls(time=time, skill=skill, joint_pos=meas.joint_pos, joint_vel=meas.joint_vel, root_pos=meas.root_pos,
+                   root_quat=meas.root_quat, root_lin_vel_b=meas.root_lin_vel_b, root_ang_vel_b=meas.root_ang_vel_b,
+                   projected_gravity=meas.projected_gravity, last_action=last_action, reference=reference,
+                   num_skills=num_skills, segment=segment, root_lin_vel_w=meas.root_lin_vel_w, motion=motion)
 
 
 @dataclass(frozen=True)

@@ -239,7 +239,7 @@ LOCOMOTION_BUILTINS = ("stand",)
 
 def load_locomotion(spec: str, robot: Robot | None = None):
     """A locomotion policy from a spec: ``PATH.onnx`` (rpgkit export or ASAP dec_loco) or ``stand``
-    (the stand policy shipped in ``datasets/policies/stand.onnx``)."""
+    (the stand policy shipped in ``rpgkit/assets/stand.pt``)."""
     if spec == "stand":
         path = Path(__file__).resolve().parents[2] / "datasets" / "policies" / "stand.onnx"
         if not path.is_file():

@@ -12,6 +12,7 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from rpgkit.atomic import atomic_path
 from rpgkit.human.clip import HumanClip
 from rpgkit.human.smpl import JOINT_NAMES, PARENTS
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
@@ -106,16 +107,14 @@ def write_preview(path: str | Path, motion: RobotMotion, human: HumanClip | None
     import imageio.v2 as imageio
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    if path.suffix.lower() == ".png":
-        frame = next(render_frames(motion, human, [0], width, height, targets=targets))
-        imageio.imwrite(tmp, frame)
-    else:
-        stride = max(1, -(-motion.num_frames // max_frames))
-        frames = list(range(0, motion.num_frames, stride))
-        with imageio.get_writer(tmp, fps=motion.fps / stride, macro_block_size=8) as w:
-            for frame in render_frames(motion, human, frames, width, height, targets=targets):
-                w.append_data(frame)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        if path.suffix.lower() == ".png":
+            frame = next(render_frames(motion, human, [0], width, height, targets=targets))
+            imageio.imwrite(tmp, frame)
+        else:
+            stride = max(1, -(-motion.num_frames // max_frames))
+            frames = list(range(0, motion.num_frames, stride))
+            with imageio.get_writer(tmp, fps=motion.fps / stride, macro_block_size=8) as w:
+                for frame in render_frames(motion, human, frames, width, height, targets=targets):
+                    w.append_data(frame)
     return path

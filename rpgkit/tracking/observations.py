@@ -45,6 +45,7 @@ heading frame), ``base_com_offset`` (3, m) and ``link_mass_scale`` (22). Noise i
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -55,6 +56,7 @@ from rpgkit.tracking.rotations import quat_rotate_inverse, rotate_yaw, yaw_of
 HISTORY_STEPS = 4
 NUM_FUTURE = 2
 CLIP = 100.0
+NUM_POINTS = 27  # tracked points B: 24 bodies + both hands + head
 
 
 @dataclass
@@ -121,43 +123,81 @@ def root_lin_vel_body(root_lin_vel: torch.Tensor, root_quat: torch.Tensor) -> to
     return quat_rotate_inverse(root_quat, root_lin_vel)
 
 
-# --- layouts -----------------------------------------------------------------------------------
+# --- the term tables ---------------------------------------------------------------------------
+#
+# One row per term: (name, size, function, scale, noise). ``size`` is a number, or a multiple of the
+# joint count J or of the tracked points B ("J", "2J", "3B"); ``scale`` and ``noise`` are numbers or
+# ``ObsConfig`` field names. The layouts, the noise and scale vectors and the stacked observations are
+# all derived from these rows, in this order.
+
+
+@dataclass(frozen=True)
+class ObsTerm:
+    name: str
+    size: int | str  # an int, or "kJ" / "kB": k times the joint count / the number of tracked points
+    fn: Callable  # proprio: fn(state, phase, default_q); reference: fn(state, ref, future, default_q)
+    scale: float | str = 1.0
+    noise: float | str = 0.0
+
+    def dim(self, J: int, B: int = NUM_POINTS) -> int:
+        if isinstance(self.size, int):
+            return self.size
+        return {"J": J, "B": B}[self.size[-1]] * int(self.size[:-1] or 1)
+
+    def value(self, cfg: ObsConfig, which: str) -> float:
+        v = getattr(self, which)
+        return float(getattr(cfg, v) if isinstance(v, str) else v)
+
+
+def _ref_points(state, ref, future, q0):
+    return points_in_heading_frame(ref.body_pos, state.root_pos, state.root_quat).reshape(state.root_pos.shape[0], -1)
+
+
+def _future_points(state, ref, future, q0):
+    N = state.root_pos.shape[0]
+    return points_in_heading_frame(future.body_pos.reshape(N, -1, 3), state.root_pos, state.root_quat).reshape(N, -1)
+
+
+PROPRIO_TERMS = (
+    ObsTerm("joint_pos", "J", lambda s, phase, q0: joint_pos_rel(s.joint_pos, q0), 1.0, "noise_joint_pos"),
+    ObsTerm("joint_vel", "J", lambda s, phase, q0: s.joint_vel, "joint_vel_scale", "noise_joint_vel"),
+    ObsTerm("root_ang_vel", 3, lambda s, phase, q0: s.root_ang_vel, "ang_vel_scale", "noise_ang_vel"),
+    ObsTerm("projected_gravity", 3, lambda s, phase, q0: projected_gravity(s.root_quat), 1.0, "noise_gravity"),
+    ObsTerm("actions", "J", lambda s, phase, q0: s.last_actions),
+    ObsTerm("phase", 1, lambda s, phase, q0: phase[:, None]),
+)
+
+REFERENCE_TERMS = (
+    ObsTerm("ref_joint_pos", "J", lambda s, ref, fut, q0: joint_pos_rel(ref.joint_pos, q0)),
+    ObsTerm("ref_joint_vel", "J", lambda s, ref, fut, q0: ref.joint_vel, "joint_vel_scale"),
+    ObsTerm("ref_body_pos", "3B", _ref_points),
+    ObsTerm("future_joint_pos", f"{NUM_FUTURE}J",
+            lambda s, ref, fut, q0: (fut.joint_pos - q0).reshape(s.joint_pos.shape[0], -1)),
+    ObsTerm("future_body_pos", f"{NUM_FUTURE * 3}B", _future_points),
+)
 
 
 def proprio_layout(J: int) -> list[tuple[str, int]]:
-    return [
-        ("joint_pos", J),
-        ("joint_vel", J),
-        ("root_ang_vel", 3),
-        ("projected_gravity", 3),
-        ("actions", J),
-        ("phase", 1),
-    ]
+    return [(t.name, t.dim(J)) for t in PROPRIO_TERMS]
 
 
-def actor_layout(J: int, B: int = 27) -> list[tuple[str, int]]:
+def actor_layout(J: int, B: int = NUM_POINTS) -> list[tuple[str, int]]:
     p = proprio_layout(J)
     hist = [(f"history/t-{k}/{n}", s) for k in range(1, HISTORY_STEPS + 1) for n, s in p]
-    return (
-        p
-        + hist
-        + [
-            ("ref_joint_pos", J),
-            ("ref_joint_vel", J),
-            ("ref_body_pos", 3 * B),
-            ("future_joint_pos", NUM_FUTURE * J),
-            ("future_body_pos", NUM_FUTURE * 3 * B),
-        ]
-    )
+    return p + hist + [(t.name, t.dim(J, B)) for t in REFERENCE_TERMS]
 
 
-def critic_layout(J: int, B: int = 27, num_mass_links: int = 22) -> list[tuple[str, int]]:
+def critic_layout(J: int, B: int = NUM_POINTS, num_mass_links: int = 22) -> list[tuple[str, int]]:
     return actor_layout(J, B) + [
         ("root_lin_vel_history", 3 * (HISTORY_STEPS + 1)),
         ("body_pos_diff", 3 * B),
         ("base_com_offset", 3),
         ("link_mass_scale", num_mass_links),
     ]
+
+
+def _term_vector(terms, J: int, cfg: ObsConfig, which: str) -> torch.Tensor:
+    return torch.cat([torch.full((t.dim(J),), t.value(cfg, which)) for t in terms])
 
 
 # --- builders ----------------------------------------------------------------------------------
@@ -187,28 +227,9 @@ class ActorObsBuilder:
         self.generator = generator
         self.proprio_dim = sum(s for _, s in proprio_layout(self.J))
         self.history = torch.zeros(num_envs, HISTORY_STEPS, self.proprio_dim, device=device)
-        c = self.cfg
-        J = self.J
-        self._noise = (
-            torch.cat(
-                [
-                    torch.full((J,), c.noise_joint_pos),
-                    torch.full((J,), c.noise_joint_vel),
-                    torch.full((3,), c.noise_ang_vel),
-                    torch.full((3,), c.noise_gravity),
-                    torch.zeros(J + 1),
-                ]
-            ).to(device)
-            * c.noise_scale
-        )
-        self._scale = torch.cat(
-            [
-                torch.ones(J),
-                torch.full((J,), c.joint_vel_scale),
-                torch.full((3,), c.ang_vel_scale),
-                torch.ones(3 + J + 1),
-            ]
-        ).to(device)
+        self._noise = _term_vector(PROPRIO_TERMS, self.J, self.cfg, "noise").to(device) * self.cfg.noise_scale
+        self._scale = _term_vector(PROPRIO_TERMS, self.J, self.cfg, "scale").to(device)
+        self._ref_scale = {t.name: t.value(self.cfg, "scale") for t in REFERENCE_TERMS}
 
     @property
     def layout(self) -> list[tuple[str, int]]:
@@ -220,17 +241,7 @@ class ActorObsBuilder:
 
     def proprio(self, state: RobotState, phase: torch.Tensor, noisy: bool = True) -> torch.Tensor:
         """(N, 76): the six proprioceptive terms, scaled (and noisy when configured)."""
-        raw = torch.cat(
-            [
-                joint_pos_rel(state.joint_pos, self.default_q),
-                state.joint_vel,
-                state.root_ang_vel,
-                projected_gravity(state.root_quat),
-                state.last_actions,
-                phase[:, None],
-            ],
-            dim=-1,
-        )
+        raw = torch.cat([t.fn(state, phase, self.default_q) for t in PROPRIO_TERMS], dim=-1)
         if noisy and self.cfg.noise_scale > 0:
             u = torch.rand(raw.shape, generator=self.generator, device=raw.device)
             raw = raw + (2.0 * u - 1.0) * self._noise
@@ -238,20 +249,12 @@ class ActorObsBuilder:
 
     def reference(self, state: RobotState, ref, future) -> torch.Tensor:
         """(N, 335): reference joints, points and the two future frames."""
-        N = state.joint_pos.shape[0]
-        fut_q = (future.joint_pos - self.default_q).reshape(N, -1)
-        fut_p = points_in_heading_frame(future.body_pos.reshape(N, -1, 3), state.root_pos, state.root_quat)
-        ref_p = points_in_heading_frame(ref.body_pos, state.root_pos, state.root_quat)
-        return torch.cat(
-            [
-                joint_pos_rel(ref.joint_pos, self.default_q),
-                ref.joint_vel * self.cfg.joint_vel_scale,
-                ref_p.reshape(N, -1),
-                fut_q,
-                fut_p.reshape(N, -1),
-            ],
-            dim=-1,
-        )
+        parts = []
+        for t in REFERENCE_TERMS:
+            x = t.fn(state, ref, future, self.default_q)
+            scale = self._ref_scale[t.name]
+            parts.append(x if scale == 1.0 else x * scale)
+        return torch.cat(parts, dim=-1)
 
     def reset(self, ids: torch.Tensor, state: RobotState, phase: torch.Tensor) -> None:
         """Fill the history of envs ``ids`` with their current proprioception (state/phase are full-N)."""
