@@ -24,9 +24,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.eval.evaluate import Skill, evaluate, parse_method
 from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
-from rpgkit.eval.tables import atomic_write_text
 from rpgkit.eval.trials import default_workers
 from rpgkit.motionlib import RobotMotion
 from rpgkit.policy.interface import ReferenceHoldPolicy
@@ -118,7 +118,7 @@ def main() -> None:
           f"{rtf['runner_real_time_factor']:.1f}x real time at 1 kHz, {rtf['ratio_runner_to_servo_baseline']:.2f}x "
           f"the servo baseline; load: {before}")
     out = REPO / "benchmarks/results/eval_runner_speed.json"
-    atomic_write_text(out, json.dumps(results, indent=2) + "\n")
+    write_text_atomic(out, json.dumps(results, indent=2) + "\n")
     print(f"wrote {out}")
 
 

@@ -18,9 +18,9 @@ import os
 import subprocess
 from pathlib import Path
 
+from rpgkit.atomic import write_text_atomic
 from rpgkit.eval import metrics
 from rpgkit.eval.evaluate import Method, Skill, evaluate, parse_method
-from rpgkit.eval.tables import atomic_write_text
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("RPGKIT_DATA", REPO.parent / "shared" / "data"))
@@ -61,8 +61,8 @@ def main() -> None:
             + "\n".join(lines) + f"\n\nuptime: {load}\n")
     print(text)
     out = REPO / "benchmarks/results/eval_success_rule"
-    atomic_write_text(out.with_suffix(".md"), text)
-    atomic_write_text(out.with_suffix(".json"), json.dumps({"rule": {"limit": rule.limit, "window": rule.window},
+    write_text_atomic(out.with_suffix(".md"), text)
+    write_text_atomic(out.with_suffix(".json"), json.dumps({"rule": {"limit": rule.limit, "window": rule.window},
                                                             "rows": rows, "uptime": load}, indent=2) + "\n")
     print(f"wrote {out}.md / .json")
 

@@ -11,9 +11,6 @@ global and root-relative body-position errors and success; the JSON has every me
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-from pathlib import Path
 
 from rich.table import Table
 
@@ -27,21 +24,6 @@ _TITLES = {
     "smoothness": "Table III: Smoothness while transition E_maccj [rad/s^2]",
 }
 _HIGHER_IS_BETTER = ("success", "success_perturbed")
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temp file and a rename (never a half-written file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def _fmt(v, digits: int = 4) -> str:
