@@ -3,8 +3,8 @@
 For each ASAP expert / clip pair (kick_level1, jump_forward_level1) this runs the expert with the
 HumanoidVerse conventions (the baseline of this script) and with one choice changed: history order,
 term order, phase lead, initial state, sim rate, gains, default pose, and the perturbations
-(observation noise, control delay, low friction). It prints fell / E_mpjpe / E_rootre per variant and
-the ratio of E_mpjpe to the baseline measured in the same run.
+(observation noise, control delay, low friction). It prints fell / success / E_gmpbpe / E_mpjpe /
+E_rootre per variant and the ratio of E_mpjpe to the baseline measured in the same run.
 
 It also runs the expert *open loop* on the reference itself (observations built from the clip, the
 robot not simulated) and compares the per-joint offset "PD target - reference" it commands there with
@@ -163,15 +163,17 @@ def main() -> int:
              f"sim dt 1 ms unless stated; PD loop in rpgkit; data {DATA}.", ""]
     for skill, res in results.items():
         t = Table(title=f"{skill}: ASAP expert on its own clip")
-        for c in ("variant", "fell", "fall at [s]", "E_mpjpe [mrad]", "ratio", "E_rootre [deg]", "E_rootpe [mm]"):
+        cols = ("variant", "fell", "fall at [s]", "success", "E_gmpbpe [mm]", "E_mpjpe [rad]", "ratio",
+                "E_rootre [deg]", "E_rootpe [m]")
+        for c in cols:
             t.add_column(c, justify="left" if c == "variant" else "right")
-        lines += [f"## {skill}", "", "| variant | fell | fall at [s] | E_mpjpe [mrad] | ratio to baseline | "
-                  "E_rootre [deg] | E_rootpe [mm] |", "|---|---|---:|---:|---:|---:|---:|"]
+        lines += [f"## {skill}", "", "| " + " | ".join(cols).replace("ratio", "E_mpjpe ratio to baseline") + " |",
+                  "|---|---|" + "---:|" * (len(cols) - 2)]
         for variant in VARIANTS:
             v = res[variant]
             fall = f"{v['fall_time']:.2f}" if v["fall_time"] is not None else "-"
-            row = [variant, "yes" if v["fell"] else "no", fall, f"{v['E_mpjpe']:.0f}", f"{v['E_mpjpe_ratio']:.2f}",
-                   f"{v['E_rootre']:.1f}", f"{v['E_rootpe']:.0f}"]
+            row = [variant, "yes" if v["fell"] else "no", fall, f"{v['success']:.0f}", f"{v['E_gmpbpe']:.0f}",
+                   f"{v['E_mpjpe']:.3f}", f"{v['E_mpjpe_ratio']:.2f}", f"{v['E_rootre']:.1f}", f"{v['E_rootpe']:.3f}"]
             t.add_row(*row)
             lines.append("| " + " | ".join(row) + " |")
         console.print(t)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -172,7 +174,8 @@ def test_a_perturbation_changes_the_model_and_pushes_the_robot(clips):
 
     p = Perturbation(0.6, np.full(22, 1.1), np.array([0.05, 0.0, 0.0]), ((0.5, 0.3, -0.3),), 0.0, 0.0)
     runner = Sim2SimRunner(clips, p.sim_config(Sim2SimConfig()))
-    nominal = Sim2SimRunner(clips).run(ReferenceHoldPolicy(), Schedule((0,)))
+    unpushed = Sim2SimRunner(clips, p.sim_config(Sim2SimConfig())).run(
+        ReferenceHoldPolicy(), Schedule((0,)), perturbation=dataclasses.replace(p, pushes=()))
     pushed = runner.run(ReferenceHoldPolicy(), Schedule((0,)), perturbation=p)
     torso = mujoco.mj_name2id(runner.model, mujoco.mjtObj.mjOBJ_BODY, "torso_link")
     base = runner.robot.mj_model
@@ -180,5 +183,7 @@ def test_a_perturbation_changes_the_model_and_pushes_the_robot(clips):
     assert runner.model.body_ipos[torso, 0] == pytest.approx(base.body_ipos[torso, 0] + 0.05)
     assert runner.model.geom_friction[runner.idx.foot_geoms[0, 0], 0] == pytest.approx(0.6)
     k = 26  # the control step after the push at 0.5 s
-    np.testing.assert_allclose(pushed.root_lin_vel_w[k, :2] - nominal.root_lin_vel_w[k, :2], [0.3, -0.3], atol=0.1)
-    assert np.abs(pushed.root_lin_vel_w[: k - 1, :2] - nominal.root_lin_vel_w[: k - 1, :2]).max() < 0.05
+    np.testing.assert_allclose(pushed.root_lin_vel_w[k, :2] - unpushed.root_lin_vel_w[k, :2], [0.3, -0.3], atol=0.1)
+    np.testing.assert_allclose(pushed.root_lin_vel_w[:25], unpushed.root_lin_vel_w[:25], atol=1e-9)  # none before
+    nominal = Sim2SimRunner(clips).run(ReferenceHoldPolicy(), Schedule((0,)))
+    assert np.abs(unpushed.root_lin_vel_w[:50] - nominal.root_lin_vel_w[:50]).max() > 0.02  # heavier, shifted torso

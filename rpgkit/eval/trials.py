@@ -2,8 +2,9 @@
 
 Every trial carries its own seed (observation noise, and with ``--perturb`` its disturbances), so a
 trial gives the same result wherever and in whatever order it runs: a parallel evaluation prints the
-same tables as a serial one. Workers are spawned processes; each builds its own runner and loads the
-methods again (from their specs when a policy cannot be pickled, e.g. an ONNX session).
+same tables as a serial one. Workers are separate processes (forked from a fork server that has
+imported rpgkit, else spawned); each builds its own runner and loads the methods again (from their
+specs when a policy cannot be pickled, e.g. an ONNX session).
 """
 
 from __future__ import annotations
@@ -144,6 +145,14 @@ def _method_payload(method) -> tuple[str, object]:
 
 
 def _init_worker(payloads, skills, config, rule, perturb) -> None:
+    # An exception here would make the pool start new workers forever: keep it for the first job.
+    try:
+        _build_worker(payloads, skills, config, rule, perturb)
+    except Exception as exc:  # noqa: BLE001 - re-raised in the parent by the first job
+        _WORKER["error"] = exc
+
+
+def _build_worker(payloads, skills, config, rule, perturb) -> None:
     import torch
 
     from rpgkit.eval.evaluate import load_skill_motions, parse_method
@@ -159,8 +168,20 @@ def _init_worker(payloads, skills, config, rule, perturb) -> None:
 
 def _run_in_worker(job: tuple[Trial, bool]):
     trial, keep = job
+    if "error" in _WORKER:
+        raise _WORKER["error"]
     hit, r = _WORKER["runner"].run(_WORKER["methods"][trial.method].policy, trial)
     return trial, hit, (r if keep else None)
+
+
+def _context():
+    """Fork-server workers where available: the server imports rpgkit (torch, MuJoCo, ONNX Runtime) once
+    and never runs a policy, so forking from it is safe and workers start without importing again."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["rpgkit.eval.trials", "rpgkit.eval.evaluate"])
+        return ctx
+    return multiprocessing.get_context("spawn")  # pragma: no cover - not Linux
 
 
 class TrialPool:
@@ -169,7 +190,7 @@ class TrialPool:
     def __init__(self, workers: int, methods, skills, config: Sim2SimConfig, rule: metrics.SuccessRule,
                  perturb: PerturbConfig | None) -> None:
         payloads = [_method_payload(m) for m in methods]
-        ctx = multiprocessing.get_context("spawn")
+        ctx = _context()
         self._pool = ctx.Pool(workers, initializer=_init_worker, initargs=(payloads, skills, config, rule, perturb))
 
     def run(self, jobs: Iterable[tuple[Trial, bool]]) -> Iterator[tuple[Trial, dict, object]]:
