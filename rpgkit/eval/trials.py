@@ -2,9 +2,8 @@
 
 Every trial carries its own seed (observation noise, and with ``--perturb`` its disturbances), so a
 trial gives the same result wherever and in whatever order it runs: a parallel evaluation prints the
-same tables as a serial one. Workers are separate processes (forked from a fork server that has
-imported rpgkit, else spawned); each builds its own runner and loads the methods again (from their
-specs when a policy cannot be pickled, e.g. an ONNX session).
+same tables as a serial one. Workers are spawned processes; each builds its own runner and loads the
+methods again (from their specs when a policy cannot be pickled, e.g. an ONNX session).
 """
 
 from __future__ import annotations
@@ -174,23 +173,15 @@ def _run_in_worker(job: tuple[Trial, bool]):
     return trial, hit, (r if keep else None)
 
 
-def _context():
-    """Fork-server workers where available: the server imports rpgkit (torch, MuJoCo, ONNX Runtime) once
-    and never runs a policy, so forking from it is safe and workers start without importing again."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["rpgkit.eval.trials", "rpgkit.eval.evaluate"])
-        return ctx
-    return multiprocessing.get_context("spawn")  # pragma: no cover - not Linux
-
-
 class TrialPool:
     """``workers`` spawned processes that run trials; results come back as they finish."""
 
     def __init__(self, workers: int, methods, skills, config: Sim2SimConfig, rule: metrics.SuccessRule,
                  perturb: PerturbConfig | None) -> None:
         payloads = [_method_payload(m) for m in methods]
-        ctx = _context()
+        # Spawned, not forked: a forked child of a process that has run torch or ONNX Runtime may hang,
+        # and spawn hands the parent's sys.path to the child (a fork server does not).
+        ctx = multiprocessing.get_context("spawn")
         self._pool = ctx.Pool(workers, initializer=_init_worker, initargs=(payloads, skills, config, rule, perturb))
 
     def run(self, jobs: Iterable[tuple[Trial, bool]]) -> Iterator[tuple[Trial, dict, object]]:
