@@ -197,7 +197,8 @@ def test_worker_processes_give_the_same_results_as_the_single_world_loop(tmp_pat
     serial = evaluate(methods, skills, workers=1, **kw)
     parallel = evaluate(methods, skills, workers=2, **kw)
     assert parallel.to_json() == serial.to_json()
-    assert serial.to_json()["success"]["zero"]["a"]["b"] == 0.0  # zero falls: not a trivial comparison
+    tracking = serial.to_json()["tracking"]
+    assert tracking["zero"]["a"]["E_mpjpe"] > 10 * tracking["hold"]["a"]["E_mpjpe"]  # two different policies
     assert set(parallel.rollouts) == set(serial.rollouts)  # the first trials come back for plots
 
 
