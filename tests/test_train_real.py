@@ -19,7 +19,9 @@ def test_rpg_fight_manifest_trains_four_experts(rpgkit_data, tmp_path):
     # The shipped manifest, re-rooted at the data folder the fixture found.
     doc = yaml.safe_load((REPO / "datasets/manifests/rpg_fight.yaml").read_text())
     for entry in doc["motions"]:
-        entry["file"] = str(rpgkit_data / entry["file"].split("shared/data/", 1)[1])
+        f = entry["file"]  # third-party clips: into the data folder; the project's own: beside the manifest
+        entry["file"] = str(rpgkit_data / f.split("shared/data/", 1)[1]) if "shared/data/" in f else str(
+            (REPO / "datasets/manifests" / f).resolve())
     manifest = tmp_path / "rpg_fight.yaml"
     manifest.write_text(yaml.safe_dump(doc))
     cfg = tiny_cfg(p_trans=0.05).replace(num_envs=8)
