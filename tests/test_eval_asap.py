@@ -9,6 +9,7 @@ import pytest
 from rpgkit.errors import RpgkitError
 from rpgkit.eval.metrics import tracking_metrics
 from rpgkit.eval.sim2sim import Sim2SimConfig, Sim2SimRunner
+from rpgkit.motionlib.ground import grounded
 from rpgkit.policy.asap import ASAP_OBS_DIM, AsapObsConventions, AsapObservation, AsapTrackingPolicy
 from rpgkit.policy.interface import PolicyInput, ReferenceHoldPolicy, ZeroActionPolicy
 from rpgkit.policy.loader import load_policy
@@ -101,7 +102,8 @@ def test_asap_onnx_without_metadata_loads_as_asap(rpgkit_data):
 def test_asap_expert_tracks_its_clip_without_falling(rpgkit_data, skill):
     """The compatibility check of robot model + PD loop + observation: ASAP's expert finishes its clip."""
     onnx, clip_file = PAIRS[skill]
-    clip = ReferenceClip(load_reference(rpgkit_data / "asap/g1" / clip_file))
+    # Grounded as `rpgkit eval` grounds it (the clips float 4.3 / 6.8 cm on this G1).
+    clip = ReferenceClip(grounded(load_reference(rpgkit_data / "asap/g1" / clip_file)))
     runner = Sim2SimRunner([clip], Sim2SimConfig(sim_dt=0.001))
     r = runner.run(AsapTrackingPolicy(rpgkit_data / "asap/policies" / onnx))
     assert not r.fell
@@ -111,10 +113,9 @@ def test_asap_expert_tracks_its_clip_without_falling(rpgkit_data, skill):
     # Table I success: it finished the clip and kept the reference (torso/end-effector error's 0.5 s
     # mean <= 0.35 m; measured 0.15 m kick, 0.12 m jump).
     assert m["success"] == 1.0 and m["lost_tracking"] == 0.0
-    # ASAP's own metric (anchors/training.md §11) reports 63-67 mm global, 43-47 mm root-relative in their
-    # simulator. Here the root-relative error matches (measured 46.8 kick / 44-47 jump); the global one is
-    # ~93-97 mm because the root drifts ~0.1 m from the clip in this 1 kHz MuJoCo sim2sim (E_rootpe below).
-    assert 50.0 < m["E_gmpbpe"] < 110.0 and 35.0 < m["E_mpbpe"] < 60.0
+    # ASAP's own metric on these rollouts (anchors/training.md §11): 63-67 mm global, 43-47 mm root-relative
+    # (measured here 66.6 / 46.8 kick, 63.0 / 42.6 jump; ungrounded clips would add ~30 mm global).
+    assert 55.0 < m["E_gmpbpe"] < 75.0 and 35.0 < m["E_mpbpe"] < 55.0
     # Not tracking perfectly (see benchmarks/results/eval_asap_tracking.md), but following the clip:
     assert m["E_rootpe"] < 0.25 and m["E_rootre"] < 35.0
     # The joints the clip moves most follow it in time (measured: mean r = 0.75 for both clips) ...
