@@ -116,3 +116,28 @@ def test_gate_weights_are_recorded_and_plotted(tmp_path):
     assert [p.name for p in paths] == ["transition_gate_stand_to_jump.png", "gating_gate_stand_to_jump.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)
     assert [p.name for p in write_plots(ev, tmp_path / "g", tracking=False)] == ["gating_gate_stand_to_jump.png"]
+
+
+def test_an_expert_run_folder_gives_its_clip_grounded_as_in_training(tmp_path):
+    """``rpgkit train`` grounds its clips (``env.ground_reference``); an expert loaded from its run folder
+    must see the same reference, not the clip as stored (here lifted 10 cm)."""
+    import dataclasses
+
+    import yaml
+
+    from rpgkit.motionlib import MotionLib
+    from rpgkit.motionlib.ground import ground_offset
+
+    clip = standing_clip(0.6).motion
+    lifted = dataclasses.replace(clip, root_pos=clip.root_pos + [0.0, 0.0, 0.1], body_pos_w=None, skill="stand")
+    lifted.save(tmp_path / "stand.npz")
+    dz = ground_offset(MotionLib.load(str(tmp_path / "stand.npz"), robot="g1_23dof").motions[0])
+    assert dz < -0.05  # the stored clip floats
+    (tmp_path / "experts" / "stand").mkdir(parents=True)
+    _write_checkpoint(tmp_path / "experts" / "stand" / "policy.pt")
+    for ground, shift in ((True, dz), (False, 0.0)):
+        (tmp_path / "config.yaml").write_text(yaml.safe_dump(
+            {"config": {"env": {"ground_reference": ground}}, "motions": str(tmp_path / "stand.npz")}))
+        policy = load_policy(str(tmp_path / "experts" / "stand"))
+        z = float(policy.lib.motions[0].root_pos[0, 2])
+        assert z == pytest.approx(float(lifted.root_pos[0, 2]) + shift, abs=1e-6)

@@ -30,6 +30,7 @@ from torch import nn
 
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import MotionLib
+from rpgkit.motionlib.ground import grounded_library
 from rpgkit.policy.checkpoint import ExpertPolicy, folder_checkpoint, load_expert_checkpoint
 from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, load_gated_bundle, motion_from_record
 from rpgkit.policy.interface import ControlSpec, PolicyOutput
@@ -215,12 +216,16 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
         )
     ck = load_expert_checkpoint(f)
     expert = ExpertPolicy(ck)
+    ground = False
     if motions is None:
         for cfg_path in (f.parent.parent.parent / "config.yaml", f.parent.parent / "config.yaml"):
             if cfg_path.is_file():
-                motions = (yaml.safe_load(cfg_path.read_text()) or {}).get("motions")
+                run = yaml.safe_load(cfg_path.read_text()) or {}
+                motions = run.get("motions")
                 if motions:
                     motions = resolve_stored(motions, cfg_path.parent)  # stored relative to the run
+                    # The clips as the expert was trained on them: grounded like rpgkit train grounds them.
+                    ground = bool(((run.get("config") or {}).get("env") or {}).get("ground_reference", True))
                     break
     if motions is None:
         raise RpgkitError(
@@ -228,6 +233,8 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
             "(or store `motions:` in the run's config.yaml)"
         )
     lib = MotionLib.load(motions, robot=expert.robot)
+    if ground:
+        lib = grounded_library(lib)
     ms = [m for m in lib.motions if m.skill == expert.skill]
     return TrackingPolicy(
         expert,
