@@ -8,7 +8,7 @@ runner's real-time factor on a standing clip with the ``hold`` policy, against t
 MuJoCo's built-in position servos (``mj_step`` with ``nstep``, no Python in the inner loop). Medians
 over repetitions; ``uptime`` is recorded (the machine may be shared).
 
-    .venv/bin/python benchmarks/eval_runner_speed.py [--n 4] [--workers 2] [--reps 1]
+    .venv/bin/python benchmarks/eval_runner_speed.py [--n 20] [--workers 2] [--reps 1]
 writes benchmarks/results/eval_runner_speed.json.
 """
 
@@ -104,7 +104,7 @@ def trials_per_second(n: int, workers: int, reps: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=4, help="trials per skill pair (4 pairs)")
+    ap.add_argument("--n", type=int, default=20, help="trials per skill pair (4 pairs; the paper's n)")
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--reps", type=int, default=1)
     args = ap.parse_args()
