@@ -154,7 +154,7 @@ def test_cli_prints_all_tables_for_the_asap_pair(rpgkit_data, tmp_path):
         f"  - {{file: {rpgkit_data / 'asap/g1' / clip}, skill: {skill}}}\n" for skill, (_, clip) in PAIRS.items()))
     policies = ",".join(f"asap:{rpgkit_data / 'asap/policies' / onnx}" for onnx, _ in PAIRS.values())
     res = CliRunner().invoke(app, ["eval", "--method", f"baseline={policies}", "--motions", str(manifest),
-                                   "--table", "all", "--n", "2", "--json", str(tmp_path / "r.json")])
+                                   "--table", "all", "--n", "2", "--workers", "1", "--json", str(tmp_path / "r.json")])
     assert res.exit_code == 0, res.output
     assert "Table I" in res.output and "Table III" in res.output
     r = json.loads((tmp_path / "r.json").read_text())

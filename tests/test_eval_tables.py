@@ -106,7 +106,8 @@ def test_cli_all_tables_json_md_plots(tmp_path):
     out = tmp_path / "out"
     res = CliRunner().invoke(app, [
         "eval", "--method", "hold=hold", "--method", "zero=zero,zero", "--motions", str(tmp_path / "clips"),
-        "--table", "all", "--n", "2", "--sim-dt", "0.005", "--json", str(out / "r.json"), "--md", str(out / "r.md"),
+        "--table", "all", "--n", "2", "--workers", "1", "--sim-dt", "0.005", "--json", str(out / "r.json"),
+        "--md", str(out / "r.md"),
     ])
     assert res.exit_code == 0, res.output
     assert "Table I" in res.output and "Table II" in res.output and "Table III" in res.output
