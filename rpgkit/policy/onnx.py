@@ -19,7 +19,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import onnx
 import torch
 
 from rpgkit.atomic import atomic_path
@@ -233,6 +232,8 @@ def export_onnx(
                 opset_version=opset,
                 dynamo=False,
             )
+            import onnx  # here, not at module level: importing onnx costs seconds in every eval worker
+
             model = onnx.load(tmp)
             del model.metadata_props[:]
             for k, v in metadata.to_onnx_props().items():
@@ -251,6 +252,8 @@ def read_onnx_props(path: str | os.PathLike) -> dict[str, str]:
     if not path.is_file():
         raise PolicyFileError(path, "file not found")
     try:
+        import onnx
+
         model = onnx.load(str(path), load_external_data=False)
     except Exception as exc:  # onnx raises DecodeError and friends
         raise PolicyFileError(path, f"not an ONNX model ({exc.__class__.__name__}: {exc})") from None
