@@ -45,6 +45,8 @@ CONFIGS: dict[str, tuple[dict, int]] = {
     "bf16 autocast": (dict(fused_adam=True, mixed_precision=True), 2),
     "overlap, physics 1 thread": (dict(fused_adam=True, overlap=True), 1),
     "overlap, physics 2 threads": (dict(fused_adam=True, overlap=True), 2),
+    # the runs/rpg phase-3 batch (docs/training.md): 96 control steps per world per update
+    "overlap, 96 steps per world": (dict(fused_adam=True, overlap=True, num_steps_per_env=96), 1),
 }
 
 # name -> GatingConfig.ppo overrides (the gate's rsl-rl PPO; fused Adam is its default)

@@ -207,3 +207,41 @@ def test_overlap_collects_with_frozen_copies_while_the_experts_learn(lib, tmp_pa
     for row in r.timings:
         assert row["physics"] > 0 and row["learn_s"] > 0 and row["wall_s"] > 0
     r.env.close()
+
+
+def test_overlap_adaptive_rate_measures_the_update_not_the_policy_lag(lib, tmp_path):
+    """With ppo.overlap the rollout's policy is one update old; the adaptive schedule's KL must start at 0
+    (this update's own step), while the clipped ratio keeps the behaviour policy's log-probabilities."""
+    import dataclasses
+
+    cfg = tiny_cfg()
+    cfg = cfg.replace(iterations=3, ppo=dataclasses.replace(cfg.ppo, overlap=True, learning_rate=1e-3))
+    first_kl: list[float] = []
+    from rpgkit.train import runner as runner_mod
+
+    real_update = runner_mod.PPO.update
+
+    def spy(alg):
+        kl = alg.actor.get_kl_divergence
+        calls = []
+
+        def record(old, new):
+            k = kl(old, new)
+            calls.append(float(k.mean()))
+            return k
+
+        alg.actor.get_kl_divergence = record
+        try:
+            return real_update(alg)
+        finally:
+            del alg.actor.get_kl_divergence
+            first_kl.append(calls[0])
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(runner_mod.PPO, "update", spy):
+        r = train_experts(lib.motions, tmp_path, cfg, log=False)
+    assert r.iteration == 3 and len(first_kl) >= 3
+    # iterations 2 and 3 learn from rollouts of the previous weights: still no KL before the first step
+    assert max(first_kl) < 1e-6, first_kl
+    r.env.close()

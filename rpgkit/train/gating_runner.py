@@ -45,6 +45,7 @@ from rpgkit.policy.gating import GatedPolicy, GatingNetwork, read_bundle, save_g
 from rpgkit.run_paths import resolve_stored, stored_path
 from rpgkit.train.config import GatingConfig
 from rpgkit.train.gate_env import GateEnv
+from rpgkit.train.overlap import start_distribution
 from rpgkit.train.rewards import GATING_REWARD_WEIGHTS
 from rpgkit.train.run_log import RunLog
 
@@ -256,7 +257,10 @@ class GatingRunner:
 
     def _learn_from(self, rollout: dict) -> dict:
         t1 = time.perf_counter()
-        self.alg.storage = rollout["storage"]
+        st = self.alg.storage = rollout["storage"]
+        if self.cfg.ppo.overlap:  # the adaptive rate must see this update's step, not the lag (train/overlap.py)
+            for buf, p in zip(st.distribution_params, start_distribution(self.alg.actor, st.observations), strict=True):
+                buf.copy_(p)  # into the storage's own buffers (the two storages alternate)
         self.alg.train_mode()
         out = self.alg.update()  # ends with the normalizer update from this rollout and clears the storage
         rollout["learn_s"] = time.perf_counter() - t1

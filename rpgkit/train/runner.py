@@ -31,6 +31,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.policy.checkpoint import build_actor, git_revision
 from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
+from rpgkit.train.overlap import start_distribution
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
 from rpgkit.train.snapshot import load_snapshot, save_snapshot, saved_on_interrupt
@@ -326,7 +327,10 @@ class MultiExpertRunner:
             a = adv.flatten()[ids]
             st.advantages[0] = ((a - a.mean()) / (a.std() + 1e-8))[:, None]
             st.actions_log_prob[0] = logp.flatten()[ids, None]
-            st.distribution_params = (mean.flatten(0, 1)[ids][None], std.flatten(0, 1)[ids][None])
+            if self.cfg.ppo.overlap:  # the adaptive rate must see this update's step, not the lag (train/overlap.py)
+                st.distribution_params = tuple(p[None] for p in start_distribution(alg.actor, o))
+            else:
+                st.distribution_params = (mean.flatten(0, 1)[ids][None], std.flatten(0, 1)[ids][None])
             st.step = 1
             alg.storage = st
             alg.train_mode()
