@@ -1,13 +1,13 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 20000
-  seed: 0
+  iterations: 380
+  seed: 3
   device: cpu
-  save_interval: 25
+  save_interval: 10
   torch_threads: 1
-  init_from: runs/rpg_phase1
-  feedforward_init: upper
+  init_from: runs/rpg_phase2
+  feedforward_init: null
   env:
     gains: pbhc
     default_pose: pbhc
@@ -141,7 +141,7 @@ config:
     activation: elu
     init_noise_std: 0.3
     obs_normalization: true
-    num_steps_per_env: 24
+    num_steps_per_env: 96
     num_learning_epochs: 5
     num_mini_batches: 4
     clip_param: 0.2
@@ -149,7 +149,7 @@ config:
     lam: 0.95
     value_loss_coef: 1.0
     entropy_coef: 0.01
-    learning_rate: 0.001
+    learning_rate: 0.0001
     max_grad_norm: 1.0
     schedule: adaptive
     desired_kl: 0.01
@@ -161,5 +161,5 @@ skills:
 - punch
 - sword
 - kick
-motions: datasets/manifests/rpg_fight.yaml
-git_revision: 0ec44a9-dirty
+motions: ../../datasets/manifests/rpg_fight.yaml
+git_revision: 43558b6-dirty
