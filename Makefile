@@ -11,11 +11,12 @@ $(BIN)/.installed: pyproject.toml Makefile
 	$(BIN)/pip install -q --upgrade pip
 	# torch first: the CPU build on disk (an unpinned torch would pull a multi-GB CUDA build).
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[test]"
+	# [mjx]: JAX CPU wheels + mujoco-mjx (~100 MB download, ~410 MB installed) so CI tests the MJX backend on the CPU.
+	$(BIN)/pip install -q -e ".[test,mjx]"
 	# mediapipe 0.10.14 bundles the pose model but depends on opencv-contrib-python, which clashes
 	# with the headless build we install; its other runtime deps are in pyproject.toml.
 	$(BIN)/pip install -q --no-deps mediapipe==0.10.14
-	$(BIN)/python -c "import cv2, mediapipe, mujoco, pinocchio, torch, rsl_rl; print('install ok')"
+	$(BIN)/python -c "import cv2, mediapipe, mujoco, pinocchio, torch, rsl_rl, jax; print('install ok')"
 	touch $@
 
 install: $(BIN)/.installed

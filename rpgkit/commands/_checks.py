@@ -49,7 +49,7 @@ def check_convert_args(src, dst) -> None:
     check_outputs([src], {"DST": dst})
 
 
-def check_train_args(out, num_envs, iterations, device, inputs=()) -> None:
+def check_train_args(out, num_envs, iterations, device, inputs=(), sim=None, gpus=1) -> None:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RpgkitError(f"--out {out}: is an existing file, expected a run folder")
@@ -59,6 +59,18 @@ def check_train_args(out, num_envs, iterations, device, inputs=()) -> None:
     _at_least("--num-envs", num_envs, 1)
     _at_least("--iterations", iterations, 0)
     check_device("--device", device)
+    if sim is not None:
+        from rpgkit.sim import SIM_BACKENDS
+
+        if sim not in SIM_BACKENDS:
+            raise RpgkitError(f"--sim: unknown backend {sim!r}; valid backends: {list(SIM_BACKENDS)}")
+    _at_least("--gpus", gpus, 1)
+    if gpus > 1 and (device or "cuda").startswith("cuda"):  # one rank per GPU; --device cpu runs gloo ranks
+        import torch
+
+        if torch.cuda.device_count() < gpus:
+            raise RpgkitError(f"--gpus {gpus}: torch sees {torch.cuda.device_count()} GPU(s) (use --device cpu for "
+                              "CPU ranks)")
 
 
 def check_eval_args(motions, config, json_out, md_out, video, plots, n, switch_window, sim_dt, delay, friction,

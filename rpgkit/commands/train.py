@@ -26,26 +26,40 @@ def register(app: typer.Typer) -> None:
         config: Path = typer.Option(None, help="YAML with TrainConfig fields to override."),
         seed: int = typer.Option(None, help="Random seed."),
         resume: bool = typer.Option(False, help="Continue the run in --out from its latest checkpoints."),
-        device: str = typer.Option(None, help="cpu or cuda (networks and env tensors; physics is MuJoCo on CPU)."),
+        device: str = typer.Option(None, help="cpu or cuda (networks and env tensors; with --sim mjx also physics)."),
+        sim: str = typer.Option(None, help="Physics backend: cpu (MuJoCo threads, default) or mjx (MJX/JAX, GPU)."),
+        gpus: int = typer.Option(
+            1, help="Data-parallel processes, one per GPU (torchrun; --num-envs worlds each). With --device cpu: "
+            "CPU processes on gloo.",
+        ),
     ) -> None:
         """Train one expert per skill with the paper's policy-transition and time-jump randomization."""
         with user_errors():
             import dataclasses
+            import os
+            import sys
 
             from rpgkit.train.config import TrainConfig
+            from rpgkit.train.distributed import launch
             from rpgkit.train.runner import train_experts
 
-            check_train_args(out, num_envs, iterations, device, [motions, config])
+            check_train_args(out, num_envs, iterations, device, [motions, config], sim=sim, gpus=gpus)
+            if gpus > 1 and "WORLD_SIZE" not in os.environ:  # this process launches the ranks (each reruns us)
+                raise typer.Exit(launch(gpus, sys.argv[1:]))
             cfg = TrainConfig.from_yaml(config) if config is not None else TrainConfig()
             changes = {
                 k: v
-                for k, v in dict(num_envs=num_envs, iterations=iterations, seed=seed, device=device).items()
+                for k, v in dict(
+                    num_envs=num_envs, iterations=iterations, seed=seed, device=device, sim_backend=sim
+                ).items()
                 if v is not None
             }
             cfg = cfg.replace(**changes)
             if baseline:
                 cfg = cfg.replace(rpg=dataclasses.replace(cfg.rpg, enabled=False))
             runner = train_experts(motions, out, cfg, resume=resume)
+            if not runner.dist.is_main:
+                return
             typer.echo(
                 f"trained {len(runner.skills)} experts ({', '.join(runner.skills)}) for "
                 f"{runner.iteration} iterations, {runner.env_steps} env steps in {runner.wall_s:.0f} s; "

@@ -1,11 +1,12 @@
 """Batched MuJoCo simulation of N G1 worlds.
 
-``BatchSim`` is the backend-neutral interface the training env talks to (numpy arrays, batched first,
-policy joint order, wxyz quaternions, world frame unless said otherwise). ``MujocoCpuSim`` implements
+``BatchSim`` is the backend-neutral interface the training env talks to (arrays batched first, policy
+joint order, wxyz quaternions, world frame unless said otherwise: numpy here, ``jax.Array`` from the MJX
+backend; ``rpgkit.sim.as_tensor`` takes either to torch, inputs may be torch tensors). ``MujocoCpuSim`` implements
 it on the CPU: the whole batch's full-physics state lives in one ``(N, nstate)`` array and one control
 step (``decimation`` physics steps) of all worlds is a single ``mujoco.rollout`` call, which steps the
-worlds on a persistent thread pool with the GIL released. A GPU backend (MuJoCo Warp) can implement
-the same interface later.
+worlds on a persistent thread pool with the GIL released. ``rpgkit.sim.mjx_backend.MjxSim`` implements
+the same interface on MJX (GPU); ``rpgkit.sim.make_sim`` picks one by name.
 
 PD control runs at the physics rate inside ``mj_step`` (position actuators of ``rpgkit.robot``:
 ``tau = kp (q* - q) - kd qd`` clipped to the effort limit).
@@ -25,6 +26,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.robot import Robot, default_qpos
 from rpgkit.sim.model import build_sim_model
 from rpgkit.sim.randomization import DomainRandConfig, ModelRandomizer, WorldParams
+from rpgkit.sim.tensors import as_numpy
 
 
 class BatchSim(ABC):
@@ -77,6 +79,9 @@ class BatchSim(ABC):
             k: np.array(getattr(self, k)[ids])
             for k in ("root_pos", "root_quat", "root_lin_vel", "root_ang_vel", "joint_pos", "joint_vel")
         }
+
+    def close(self) -> None:  # noqa: B027 - optional hook, nothing to release by default
+        """Release threads or device memory (the env calls it when done)."""
 
     def reset(self, ids: np.ndarray, root_height: float | None = None) -> None:
         """Put worlds ``ids`` back into the robot's default standing pose at rest."""
@@ -185,7 +190,7 @@ class MujocoCpuSim(BatchSim):
 
     # --- stepping ---
     def step(self, joint_targets: np.ndarray) -> None:
-        targets = np.asarray(joint_targets, dtype=np.float64)
+        targets = as_numpy(joint_targets)
         if targets.shape != (self.num_worlds, self.num_joints):
             raise RpgkitError(
                 f"step: joint_targets must be ({self.num_worlds}, {self.num_joints}), got {targets.shape}"
@@ -242,7 +247,7 @@ class MujocoCpuSim(BatchSim):
 
     def push(self, ids: np.ndarray, lin_vel: np.ndarray) -> None:
         ids = np.asarray(ids, dtype=int)
-        self.state[ids, self.layout.qvel.start : self.layout.qvel.start + 3] += lin_vel
+        self.state[ids, self.layout.qvel.start : self.layout.qvel.start + 3] += as_numpy(lin_vel)
 
     # --- state views ---
     @property

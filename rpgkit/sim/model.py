@@ -8,6 +8,10 @@ Sensors added (all in the world frame unless noted), in this order:
 * ``<joint>_torque``: actuator force (1 each, N m) in policy joint order,
 * ``<foot>_contact``: foot/floor contact, ``found`` (1) + net force (3, world frame, N),
 * ``<capsule>_touch``: number of contacts of each self-collision capsule (only with ``self_collision``).
+
+The contact sensors (last two) can be left out (``contact_sensors=False``): MJX implements neither the
+body-vs-geom matching nor the net-force reduction of the foot sensors, so its backend derives foot
+contact, ground reaction and collisions from the contact list itself (``rpgkit.sim.mjx_backend``).
 """
 
 from __future__ import annotations
@@ -47,10 +51,15 @@ class SimLayout:
     body_ids: np.ndarray  # (24,) body ids of ``Robot.body_names``
     foot_geoms: np.ndarray  # (2, 4) foot sphere geom ids
     floor_geom: int
+    collision_geoms: np.ndarray  # (C,) self-collision capsule geom ids (may be empty)
 
 
-def build_sim_model(robot: Robot) -> tuple[mujoco.MjModel, SimLayout]:
-    """Compile the training model of ``robot`` and describe where to read its state and sensors."""
+def build_sim_model(robot: Robot, contact_sensors: bool = True) -> tuple[mujoco.MjModel, SimLayout]:
+    """Compile the training model of ``robot`` and describe where to read its state and sensors.
+
+    Without ``contact_sensors`` the foot and capsule contact sensors are not added (``foot_found``,
+    ``foot_force`` and ``collision`` of the layout are then empty); the physics is the same.
+    """
     spec = robot.spec()
     for geom in list(spec.geoms):
         if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
@@ -77,7 +86,7 @@ def build_sim_model(robot: Robot) -> tuple[mujoco.MjModel, SimLayout]:
             mujoco.mjtObj.mjOBJ_ACTUATOR,
             j.removesuffix("_joint"),
         )
-    for foot in g1.FEET_BODY_NAMES:
+    for foot in g1.FEET_BODY_NAMES if contact_sensors else ():
         s = spec.add_sensor(
             name=f"{foot}_contact",
             type=mujoco.mjtSensor.mjSENS_CONTACT,
@@ -90,7 +99,7 @@ def build_sim_model(robot: Robot) -> tuple[mujoco.MjModel, SimLayout]:
         s.intprm[0], s.intprm[1], s.intprm[2] = 1 | 2, 3, 1
         names.append(s.name)
     capsules = [g.name for g in spec.geoms if g.name.endswith("_collision")]
-    for c in capsules:
+    for c in capsules if contact_sensors else ():
         s = spec.add_sensor(
             name=f"{c}_touch",
             type=mujoco.mjtSensor.mjSENS_CONTACT,
@@ -112,7 +121,7 @@ def build_sim_model(robot: Robot) -> tuple[mujoco.MjModel, SimLayout]:
 
     tp = robot.tracked_point_names
     idx = robot.mj_indices(m)
-    contact = np.stack([rng(f"{f}_contact") for f in g1.FEET_BODY_NAMES])  # (2, 4)
+    contact = np.stack([rng(f"{f}_contact") for f in g1.FEET_BODY_NAMES]) if contact_sensors else None  # (2, 4)
     # State vector (mjSTATE_FULLPHYSICS): time, qpos, qvel, act, ...
     q0 = 1
     layout = SimLayout(
@@ -128,11 +137,12 @@ def build_sim_model(robot: Robot) -> tuple[mujoco.MjModel, SimLayout]:
         body_lin_vel=np.stack([rng(f"track_{n}_linvel") for n in tp]),
         body_ang_vel=np.stack([rng(f"track_{n}_angvel") for n in tp]),
         joint_torque=np.concatenate([rng(f"{j}_torque") for j in robot.joint_names]),
-        foot_found=contact[:, 0],
-        foot_force=contact[:, 1:4],
-        collision=np.array([adr[f"{c}_touch"][0] for c in capsules], dtype=int),
+        foot_found=contact[:, 0] if contact_sensors else np.zeros(0, dtype=int),
+        foot_force=contact[:, 1:4] if contact_sensors else np.zeros((0, 3), dtype=int),
+        collision=np.array([adr[f"{c}_touch"][0] for c in capsules] if contact_sensors else [], dtype=int),
         body_ids=idx.body,
         foot_geoms=idx.foot_geoms,
         floor_geom=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+        collision_geoms=np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, c) for c in capsules], dtype=int),
     )
     return m, layout

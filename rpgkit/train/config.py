@@ -148,6 +148,9 @@ class TrainConfig:
     iterations: int = 1000
     seed: int = 0
     device: str = "cpu"
+    # Physics backend (``rpgkit.sim.SIM_BACKENDS``): "cpu" = MuJoCo on a thread pool, "mjx" = MJX on the
+    # JAX device matching ``device`` (needs the [mjx] extra; state reaches torch through DLPack).
+    sim_backend: str = "cpu"
     save_interval: int = 50
     torch_threads: int = 1
     # Expert checkpoint whose actor (weights + observation normalizer) starts every expert, or an expert

@@ -33,7 +33,7 @@ from tensordict import TensorDict
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import MotionState, schedulers
 from rpgkit.robot import load_robot
-from rpgkit.sim import MujocoCpuSim
+from rpgkit.sim import as_tensor, make_sim
 from rpgkit.tracking.frames import align_motion_state, anchor_offsets
 from rpgkit.tracking.observations import ActorObsBuilder, CriticObsBuilder, RobotState, projected_gravity
 from rpgkit.tracking.rotations import quat_rotate_inverse
@@ -68,13 +68,15 @@ class TrackingEnv(VecEnv):
         )
         self.num_envs = N = cfg.num_envs
         self.num_actions = J = self.robot.num_joints
-        self.sim = MujocoCpuSim(
+        self.sim = make_sim(
+            cfg.sim_backend,
             self.robot,
             N,
             decimation=ec.decimation,
             num_threads=ec.num_threads,
             randomization=cfg.domain_rand,
             seed=cfg.seed,
+            device=cfg.device,
         )
         self.dt = self.sim.control_dt
         self.gen = torch.Generator(device=self.device).manual_seed(cfg.seed)
@@ -169,7 +171,7 @@ class TrackingEnv(VecEnv):
         base = self._ref.joint_pos if ec.residual_actions else self.default_q
         targets = base + self.robot.action_scale * self.actions
         clock = time.perf_counter()
-        self.sim.step(targets.double().cpu().numpy())
+        self.sim.step(targets)  # torch crosses to the backend (numpy, or DLPack for mjx)
         clock = self._tick("physics", clock)
         self.episode_length_buf += 1
         state = self.robot_state()  # the one conversion of this step (rows that reset are refreshed below)
@@ -240,7 +242,7 @@ class TrackingEnv(VecEnv):
         s = self.sim
 
         def t(x):
-            return torch.from_numpy(x).to(self.device, torch.float32)
+            return as_tensor(x, self.device)
 
         return RobotState(
             root_pos=t(s.root_pos),
@@ -262,7 +264,7 @@ class TrackingEnv(VecEnv):
             return
         s, rows = self.sim, ids.cpu().numpy()
         for name in _SIM_STATE_FIELDS:
-            getattr(state, name)[ids] = torch.from_numpy(getattr(s, name)[rows]).to(self.device, torch.float32)
+            getattr(state, name)[ids] = as_tensor(getattr(s, name)[rows], self.device)
 
     def _reference(self):
         """``(ref, future)`` as ``rpgkit.tracking.frames.reference_frames`` gives them, from one query.
@@ -297,8 +299,8 @@ class TrackingEnv(VecEnv):
     def _rewards(self, s: RobotState, terminated: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Per-step reward ``dt * sum_k w_k r_k`` over the term table's rows, and each term's value."""
         rc, sim, dev = self.cfg.rewards, self.sim, self.device
-        tau = torch.from_numpy(sim.joint_torque).to(dev, torch.float32)
-        contact = torch.from_numpy(sim.foot_contact).to(dev)
+        tau = as_tensor(sim.joint_torque, dev)
+        contact = as_tensor(sim.foot_contact, dev, dtype=None)
         contact_filt = contact | self.last_contact
         first_contact = (self.air_time > 0) & contact_filt
         self.air_time += self.dt
@@ -308,10 +310,10 @@ class TrackingEnv(VecEnv):
             const=self.reward_const,
             torque=tau,
             last_torque=self.last_torque,
-            foot_force=torch.from_numpy(sim.foot_force).to(dev, torch.float32),
+            foot_force=as_tensor(sim.foot_force, dev),
             first_contact=first_contact,
             air_time=self.air_time,
-            collision=torch.from_numpy(sim.collision).to(dev, torch.float32),
+            collision=as_tensor(sim.collision, dev),
             terminated=terminated,
         )
         terms = self.sigma(self.skill, {t.name: t.fn(ctx) for t in self._tracking_rows})

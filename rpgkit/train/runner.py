@@ -11,6 +11,10 @@ storage that holds exactly its own transitions (asymmetric actor-critic: actor 7
 
 Run folder: ``config.yaml``, ``experts/<skill>/model_<iter>.pt`` + ``latest.pt``, ``tb/`` (TensorBoard),
 ``metrics.csv`` (one row per iteration), ``runner_state.pt`` (curriculum/sigma/RNG for ``--resume``).
+
+Data-parallel runs (``rpgkit.train.distributed``): every rank steps its own worlds, rsl-rl's PPO averages
+the updates over the ranks, an expert is updated only when every rank holds enough of its samples, and
+rank 0 alone writes the run folder.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import torch
 import yaml
 from rsl_rl.algorithms import PPO
@@ -31,6 +36,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.policy.checkpoint import build_actor, git_revision
 from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
+from rpgkit.train.distributed import DistContext
 from rpgkit.train.overlap import start_distribution
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
@@ -45,10 +51,14 @@ class MultiExpertRunner:
         cfg: the resolved training config (saved into ``run_dir/config.yaml``).
         run_dir: output folder.
         log: print a progress line every iteration (rich).
+        dist: this process's place in a data-parallel run (default: a single process).
     """
 
-    def __init__(self, env, cfg: TrainConfig, run_dir: str | os.PathLike, log: bool = True) -> None:
-        self.env, self.cfg, self.run_dir, self.log = env, cfg, Path(run_dir), log
+    def __init__(
+        self, env, cfg: TrainConfig, run_dir: str | os.PathLike, log: bool = True, dist: DistContext | None = None
+    ) -> None:
+        self.dist = dist if dist is not None else DistContext()
+        self.env, self.cfg, self.run_dir, self.log = env, cfg, Path(run_dir), log and self.dist.is_main
         self.device = cfg.device
         pc = cfg.ppo
         torch.manual_seed(cfg.seed)
@@ -99,6 +109,7 @@ class MultiExpertRunner:
                     desired_kl=pc.desired_kl,
                     device=self.device,
                     use_mixed_precision=pc.mixed_precision,
+                    multi_gpu_cfg=self.dist.multi_gpu_cfg(),
                 )
             )
             if pc.fused_adam:  # one kernel per step instead of a loop over parameter tensors
@@ -210,7 +221,7 @@ class MultiExpertRunner:
         r["last_values"] = self.act(obs, env.skill, stochastic=False, models=models)[1]
         r["collect_s"] = time.perf_counter() - t0
         r["policy_s"] = policy_s
-        self.env_steps += T * N
+        self.env_steps += T * N * self.dist.world_size  # every rank steps N worlds
         return r, obs
 
     def _learn_from(self, r: dict) -> list[dict]:
@@ -235,7 +246,12 @@ class MultiExpertRunner:
 
         pc, env = self.cfg.ppo, self.env
         T, N, M = pc.num_steps_per_env, env.num_envs, len(self.algs)
-        self._open_logs()
+        W = self.dist.world_size  # every rank steps N worlds
+        if self.dist.enabled:  # the same networks everywhere (fresh, initialized or resumed on rank 0)
+            for alg in self.algs:
+                alg.broadcast_parameters()
+        if self.dist.is_main:
+            self._open_logs()
         obs = env.get_observations()
         start_it = self.iteration
         progress = Progress(
@@ -270,11 +286,11 @@ class MultiExpertRunner:
                 counts = torch.bincount(rollout["skill"].flatten(), minlength=M).float()
                 row = self._metrics(
                     rollout["rewards"], rollout["skill"], counts, rollout["term_sums"], rollout["ep_logs"], losses,
-                    T * N / it_s, rollout["collect_s"], rollout["learn_s"],
+                    T * N * W / it_s, rollout["collect_s"], rollout["learn_s"],
                 )
                 self._write_row(row)
                 # Where this iteration's time went (benchmarks/train_throughput.py reads it).
-                self.timings.append({"wall_s": it_s, "env_steps": T * N, **env.pop_timing(),
+                self.timings.append({"wall_s": it_s, "env_steps": T * N * W, **env.pop_timing(),
                                      **{k: rollout[k] for k in ("collect_s", "learn_s", "policy_s")}})
                 if pc.overlap:
                     rollout = next_rollout
@@ -288,12 +304,17 @@ class MultiExpertRunner:
                 )
                 if self.iteration % self.cfg.save_interval == 0:
                     self.save()
-                if max_wall_s is not None and time.perf_counter() - learn_t0 > max_wall_s:
+                if max_wall_s is not None and self._out_of_time(time.perf_counter() - learn_t0 > max_wall_s):
                     break
         if pool is not None:
             pool.shutdown()
         self.save()
-        self._log.flush()
+        if self.dist.is_main:
+            self._log.flush()
+
+    def _out_of_time(self, mine: bool) -> bool:
+        """Stop when any rank's wall-time budget is spent (all ranks must run the same iterations)."""
+        return bool(self.dist.sum(torch.tensor([int(mine)], device=self.device)).item())
 
     def _gae(self, rewards, values, cut, last_values):
         pc = self.cfg.ppo
@@ -312,9 +333,11 @@ class MultiExpertRunner:
         losses = []
         flat_skill = skill.flatten()
         fo = obs.flatten(0, 1)
+        # PPO.update is collective over the ranks: an expert is updated everywhere or nowhere.
+        fewest = self.dist.min(torch.bincount(flat_skill, minlength=len(self.algs)))
         for m, alg in enumerate(self.algs):
             ids = torch.nonzero(flat_skill == m).flatten()
-            if len(ids) < 2 * alg.num_mini_batches:
+            if int(fewest[m]) < 2 * alg.num_mini_batches:
                 losses.append({})
                 continue
             n = len(ids)
@@ -392,7 +415,8 @@ class MultiExpertRunner:
         )
 
     def _write_row(self, row: dict) -> None:
-        self._log.append(row, self.iteration)
+        if self.dist.is_main:
+            self._log.append(row, self.iteration)
 
     # ------------------------------------------------------------------ checkpoints
     def expert_checkpoint(self, m: int) -> dict:
@@ -429,7 +453,10 @@ class MultiExpertRunner:
         }
 
     def save(self) -> None:
-        """One consistent snapshot: every expert's model_<it>.pt, then the runner state that points to them."""
+        """One consistent snapshot: every expert's model_<it>.pt, then the runner state that points to them
+        (rank 0 only: the networks are the same on every rank)."""
+        if not self.dist.is_main:
+            return
         env = self.env
         save_snapshot(
             self.run_dir,
@@ -519,6 +546,12 @@ class MultiExpertRunner:
         torch.set_rng_state(st["torch_rng"])
         env.gen.set_state(st["env_rng"])
         env.sim.rng.bit_generator.state = st["sim_rng"]
+        if self.dist.rank > 0:  # the stored streams are rank 0's: the other ranks draw their own
+            seq = np.random.SeedSequence((self.cfg.seed, self.dist.rank, self.iteration))
+            a, b = seq.generate_state(2)
+            torch.manual_seed(int(a))
+            env.gen.manual_seed(int(b))
+            env.sim.rng = np.random.default_rng(seq)
 
 
 def train_experts(
@@ -532,7 +565,9 @@ def train_experts(
     """Load ``motions`` (manifest, folder, file or list), build the env and train ``cfg.iterations``.
 
     With ``resume`` the run in ``run_dir`` continues from its latest checkpoints (the config stored
-    there is used, with ``cfg.iterations`` more iterations).
+    there is used, with ``cfg.iterations`` more iterations). Under ``torchrun`` (``WORLD_SIZE`` > 1) this is
+    one rank of a data-parallel run: its device is ``cuda:LOCAL_RANK`` (or the CPU, on gloo), its seed
+    ``cfg.seed + RANK``, and ``cfg.num_envs`` are its own worlds.
     """
     from rpgkit.motionlib import MotionLib
     from rpgkit.train.env import TrackingEnv
@@ -546,6 +581,10 @@ def train_experts(
         cfg = TrainConfig.from_dict(data["config"], str(stored)).replace(iterations=cfg.iterations)
     elif (run_dir / "runner_state.pt").is_file():
         raise RpgkitError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --out")
+    dist = DistContext.from_env()
+    if dist.enabled:
+        cfg = cfg.replace(device=dist.init(cfg.device), seed=cfg.seed + dist.rank)
+    log = log and dist.is_main
     torch.set_num_threads(cfg.torch_threads)
     lib = MotionLib.load(motions, robot=cfg.robot, device=cfg.device)
     if cfg.env.ground_reference:
@@ -553,7 +592,7 @@ def train_experts(
 
         lib = grounded_library(lib)
     env = TrackingEnv(lib, cfg)
-    runner = MultiExpertRunner(env, cfg, run_dir, log=log)
+    runner = MultiExpertRunner(env, cfg, run_dir, log=log, dist=dist)
     if isinstance(motions, (str, os.PathLike)):
         runner.motions_source = stored_path(motions, run_dir)  # resolves from any working directory
     if resume:
@@ -570,4 +609,5 @@ def train_experts(
     with saved_on_interrupt(runner, run_dir):
         runner.learn(cfg.iterations, max_wall_s=max_wall_s)
     env.close()
+    dist.close()
     return runner
