@@ -6,8 +6,9 @@ Every MJX sim here has the same model and 4 worlds, so the step and reset progra
 session (the compile-heavy tests are marked slow; they run in CI).
 
 Tolerances: MJX runs in float32 and caps the solver at 6 Newton / 8 line-search iterations (the most the
-CPU solver used on these motions); MuJoCo runs in float64. On the standing clip the joint angles agree
-to 1e-3 rad after 1 s, on the kick to 5e-3 rad after 0.2 s (a falling kick amplifies differences).
+CPU solver used on these motions); MuJoCo runs in float64. Measured on JAX's CPU device: after 1 s of
+the standing clip joint angles agree to 5e-7 rad and velocities to 1.3e-5 rad/s; after 0.2 s of the kick
+(randomized worlds, delays, a push) to 1.0e-6 rad and 5.4e-5 rad/s. The tests allow 1e-4 and 2e-3.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from rpgkit.sim import DomainRandConfig, MujocoCpuSim, as_tensor, make_sim
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 N = 4  # worlds of every MJX sim in the suite (one compiled program)
 DEVICE = os.environ.get("RPGKIT_MJX_DEVICE", "cpu")  # benchmarks/gpu_check.sh runs these on cuda
+Q_TOL, V_TOL = 1e-4, 2e-3  # rad (m), rad/s (m/s): ~100x the differences measured on JAX's CPU device
 
 
 @pytest.fixture(scope="module")
@@ -115,15 +117,16 @@ def test_standing_clip_matches_mujoco_cpu(mjx, robot):
         u = _targets(lib, times + (k + 1) * dt)
         cpu.step(u)
         gpu.step(torch.as_tensor(u, dtype=torch.float32))  # torch input crosses by DLPack
-    _compare(cpu, gpu, q_tol=1e-3, v_tol=2e-2)
-    np.testing.assert_allclose(np.asarray(gpu.body_pos), cpu.body_pos, atol=1e-3)
-    # Contacts: both feet down, the same ground reaction (the weight), no capsule touching.
-    weight = cpu.nominal.body_mass.sum() * 9.81
+    err = _compare(cpu, gpu, q_tol=Q_TOL, v_tol=V_TOL)
+    # Contacts: both feet down, the same ground reaction force and motor torques, no capsule touching.
     assert np.asarray(gpu.foot_contact).all() and cpu.foot_contact.all()
-    f_gpu, f_cpu = np.asarray(gpu.foot_force, dtype=np.float64), cpu.foot_force
-    np.testing.assert_allclose(f_gpu[:, :, 2].sum(1), weight, rtol=0.05)
-    np.testing.assert_allclose(f_gpu, f_cpu, atol=0.05 * weight)
-    np.testing.assert_allclose(np.asarray(gpu.joint_torque), cpu.joint_torque, atol=0.5)
+    f_gpu, t_gpu = np.asarray(gpu.foot_force, dtype=np.float64), np.asarray(gpu.joint_torque, dtype=np.float64)
+    err["foot_force"] = float(np.abs(f_gpu - cpu.foot_force).max())
+    err["joint_torque"] = float(np.abs(t_gpu - cpu.joint_torque).max())
+    err["body_pos"] = float(np.abs(np.asarray(gpu.body_pos, dtype=np.float64) - cpu.body_pos).max())
+    print("standing clip, 1 s:", err)
+    assert err["foot_force"] < 1.0 and err["joint_torque"] < 0.05 and err["body_pos"] < Q_TOL
+    assert f_gpu[:, :, 2].min() > 50  # N: the robot stands on both feet
     assert not np.asarray(gpu.collision).any() and not cpu.collision.any()
 
 
@@ -148,37 +151,47 @@ def test_kick_with_randomization_and_push_matches_mujoco_cpu(mjx, robot, rpgkit_
             cpu.push(np.array([1, 3]), kick)
             gpu.push(np.array([1, 3]), kick)
             np.testing.assert_allclose(np.asarray(gpu.root_lin_vel), cpu.root_lin_vel, atol=2e-2)
-    err = _compare(cpu, gpu, q_tol=5e-3, v_tol=0.1)
+    err = _compare(cpu, gpu, q_tol=Q_TOL, v_tol=V_TOL)
+    print("kick, 0.2 s:", err)
     assert err["joint_pos"] > 0  # two engines, not one run twice
     # The motion is real: the reference moved the joints by far more than the tolerance.
     assert np.abs(cpu.joint_pos - _targets(lib, times)).max() > 0.1
 
 
 @pytest.mark.slow
-def test_set_state_touches_only_chosen_worlds(mjx, robot):
-    gpu = mjx.MjxSim(robot, N, device=DEVICE)
-    gpu.step(np.tile(robot.default_joint_pos, (N, 1)))
+def test_set_state_touches_only_chosen_worlds_and_contacts_agree(mjx, robot):
+    cpu, gpu = _pair(mjx, robot)
+    for sim in (cpu, gpu):
+        for _ in range(5):  # 0.1 s: the feet come down onto the floor
+            sim.step(np.tile(robot.default_joint_pos, (N, 1)))
     before = {k: np.asarray(v) for k, v in gpu.get_state(np.arange(N)).items()}
     torque_before = np.asarray(gpu.joint_torque)
     jp = np.tile(robot.default_joint_pos, (2, 1)) + 0.1
-    gpu.set_state(
-        np.array([1, 3]),
-        np.array([[1.0, 2.0, 0.9], [0.0, 0.0, 0.85]]),
-        np.array([[0.0, 0.0, 0.0, 2.0], [1.0, 0.0, 0.0, 0.0]]),  # normalised on the way in
+    state = (
+        np.array([[1.0, 2.0, 0.9], [0.0, 0.0, 0.45]]),  # world 3 sunk into the floor up to the knees
+        np.array([[0.0, 0.0, 0.0, 2.0], [1.0, 0.0, 0.0, 0.0]]),  # a yaw of pi, not normalised
         np.zeros((2, 3)),
         np.array([[0.0, 0.0, 0.5], [0, 0, 0]]),
         jp,
         np.zeros((2, 23)),
     )
+    for sim in (cpu, gpu):
+        sim.set_state(np.array([1, 3]), *state)
     after = gpu.get_state(np.arange(N))
     for k, v in before.items():
         np.testing.assert_array_equal(after[k][[0, 2]], v[[0, 2]])
     np.testing.assert_array_equal(np.asarray(gpu.joint_torque)[[0, 2]], torque_before[[0, 2]])
-    np.testing.assert_allclose(after["root_pos"][1], [1.0, 2.0, 0.9], atol=1e-6)
+    for k, v in cpu.get_state(np.arange(N)).items():
+        np.testing.assert_allclose(after[k], v, atol=1e-6, err_msg=k)
     np.testing.assert_allclose(after["root_quat"][1], [0, 0, 0, 1.0], atol=1e-6)
-    np.testing.assert_allclose(after["joint_pos"][[1, 3]], jp, atol=1e-6)
-    # The tracked pelvis point follows the new root.
-    np.testing.assert_allclose(np.asarray(gpu.body_pos)[1, 0, :2], [1.0, 2.0], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(gpu.body_pos), cpu.body_pos, atol=1e-5)  # the tracked points moved too
+    for sim in (cpu, gpu):
+        sim.step(np.tile(robot.default_joint_pos, (N, 1)))
+    # World 1's feet are in the air, world 3's knee capsules hit the floor; both engines see the same.
+    np.testing.assert_array_equal(np.asarray(gpu.foot_contact), cpu.foot_contact)
+    np.testing.assert_array_equal(np.asarray(gpu.collision), cpu.collision)
+    assert cpu.collision.tolist() == [False, False, False, True]
+    assert not cpu.foot_contact[1].any() and cpu.foot_contact[3].all()
     with pytest.raises(RpgkitError, match=r"joint_targets must be \(4, 23\)"):
         gpu.step(np.zeros((3, 23)))
 

@@ -13,8 +13,16 @@ Where MJX differs from MuJoCo on the CPU, and what this backend does about it:
   built without them (``contact_sensors=False``) and foot contact, ground reaction force and capsule
   collisions come from MJX's contact list and constraint forces instead.
 * Solver caps: under ``vmap`` the constraint solver's loop runs until the slowest world converges and
-  the line search always runs its full count, so the caps are lowered (``iterations``,
-  ``ls_iterations``; MuJoCo's defaults are 100 and 50). The Newton solver needs 2-4 iterations here.
+  the line search always runs its full count, so the caps are lowered from MuJoCo's 100 and 50 to
+  ``iterations=6`` and ``ls_iterations=8``: the most the CPU solver uses on the training motions (2.4
+  Newton iterations and 3 line-search evaluations on average). Lower caps are faster but visibly change
+  fast motions: with 4 iterations MuJoCo itself drifts 5e-4 rad from its converged result in one step
+  of a kick.
+* Saturated actuators: MuJoCo's implicit integrator leaves an actuator held at its force limit out of
+  the velocity derivative (``mjd_actuator_vel``); MJX's ``implicit`` keeps its ``-kd`` term, which moves
+  a kick 1e-3 rad off in 20 ms when a waist motor saturates. The step here zeroes the velocity gain of
+  such actuators for the integration (``_integration_model``), which makes float64 MJX agree with
+  MuJoCo to 1e-14.
 * Precision: float32 (JAX's default) instead of float64.
 * Collisions: a capsule-capsule pair yields one contact (MuJoCo on the CPU: up to two when parallel).
 * ``set_state`` recomputes the kinematic outputs (root, joints, tracked points) and the joint torque;
@@ -117,6 +125,19 @@ def _world_model(P: _Program, m, p: dict):
     )
 
 
+def _integration_model(m, d):
+    """``m`` for ``mjx.implicit`` after ``mjx.forward``: actuators at their force limit contribute no
+    velocity derivative, as in MuJoCo's ``mjd_actuator_vel`` (see module docstring)."""
+    import jax.numpy as jnp
+
+    f, lo, hi = d.actuator_force, m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
+    free = ~(jnp.asarray(m.actuator_forcelimited) & ((f <= lo) | (f >= hi)))
+    return m.replace(
+        actuator_biasprm=m.actuator_biasprm.at[:, 2].multiply(free),
+        actuator_gainprm=m.actuator_gainprm.at[:, 2].multiply(free),
+    )
+
+
 def _contact_outputs(P: _Program, m, d):
     """Foot contact (2,), ground reaction force on each foot (2, 3) [N, world frame], any capsule contact."""
     import jax.numpy as jnp
@@ -174,18 +195,30 @@ def _programs():
 
     _, mjx = import_mjx()
 
+    # float32 matmuls at full precision: on recent GPUs JAX's default would use TF32 (10-bit mantissa).
+    full = functools.partial(jax.default_matmul_precision, "highest")
+
     def step_world(P, m, p, d, targets, last):
+        with full():
+            return _step_world(P, m, p, d, targets, last)
+
+    def _step_world(P, m, p, d, targets, last):
         m = _world_model(P, m, p)
         act = np.array(P.actuator)
 
         def substep(k, d):
             u = jnp.where(k < p["delay"], last, targets)  # control delay in physics steps
-            return mjx.step(m, d.replace(ctrl=d.ctrl.at[act].set(u)))
+            d = mjx.forward(m, d.replace(ctrl=d.ctrl.at[act].set(u)))
+            return mjx.implicit(_integration_model(m, d), d)  # = mjx.step, with MuJoCo's clamped-force rule
 
         d = jax.lax.fori_loop(0, P.decimation, substep, d)
         return d, _outputs(P, d, _contact_outputs(P, m, d))
 
     def reset_world(P, m, p, d, out, last, do, qpos, qvel):
+        with full():
+            return _reset_world(P, m, p, d, out, last, do, qpos, qvel)
+
+    def _reset_world(P, m, p, d, out, last, do, qpos, qvel):
         mw = _world_model(P, m, p)
         act, jq, jv = np.array(P.actuator), np.array(P.joint_qpos), np.array(P.joint_qvel)
         quat = qpos[3:7] / jnp.linalg.norm(qpos[3:7])
@@ -247,7 +280,7 @@ class MjxSim(BatchSim):
         randomization: DomainRandConfig | None = None,
         seed: int = 0,
         device=None,
-        iterations: int = 4,
+        iterations: int = 6,
         ls_iterations: int = 8,
     ) -> None:
         if robot.config.actuator != "position":
@@ -259,6 +292,8 @@ class MjxSim(BatchSim):
         self.robot = robot
         self.num_worlds, self.num_joints, self.decimation = num_worlds, robot.num_joints, decimation
         self.nominal, self.layout = build_sim_model(robot, contact_sensors=False)
+        if self.nominal.opt.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
+            raise RpgkitError("MjxSim steps the implicitfast integrator of rpgkit.robot's model")
         self.nominal.opt.iterations, self.nominal.opt.ls_iterations = iterations, ls_iterations
         self.sim_dt = float(self.nominal.opt.timestep)
         self.rand_cfg = randomization if randomization is not None else DomainRandConfig(enabled=False)
