@@ -11,6 +11,7 @@
 # Compiled programs go to a JAX cache in the work folder, so stage 3 reuses stage 2's compile.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"  # this tree's rpgkit, whatever the venv points at
 PY=${PY:-.venv/bin/python}
 [ -x "$PY" ] || PY=python
 SMOKE=0

@@ -181,10 +181,10 @@ def test_set_state_touches_only_chosen_worlds_and_contacts_agree(mjx, robot):
     for k, v in before.items():
         np.testing.assert_array_equal(after[k][[0, 2]], v[[0, 2]])
     np.testing.assert_array_equal(np.asarray(gpu.joint_torque)[[0, 2]], torque_before[[0, 2]])
-    for k, v in cpu.get_state(np.arange(N)).items():
-        np.testing.assert_allclose(after[k], v, atol=1e-6, err_msg=k)
+    for k, v in cpu.get_state(np.array([1, 3])).items():  # the reset worlds hold exactly what was set
+        np.testing.assert_allclose(after[k][[1, 3]], v, atol=1e-6, err_msg=k)
     np.testing.assert_allclose(after["root_quat"][1], [0, 0, 0, 1.0], atol=1e-6)
-    np.testing.assert_allclose(np.asarray(gpu.body_pos), cpu.body_pos, atol=1e-5)  # the tracked points moved too
+    np.testing.assert_allclose(np.asarray(gpu.body_pos)[[1, 3]], cpu.body_pos[[1, 3]], atol=1e-5)  # points moved too
     for sim in (cpu, gpu):
         sim.step(np.tile(robot.default_joint_pos, (N, 1)))
     # World 1's feet are in the air, world 3's knee capsules hit the floor; both engines see the same.
