@@ -39,8 +39,9 @@ def rate(sim, device: str, steps: int, sync) -> float:
     t0 = time.perf_counter()
     for _ in range(steps):
         sim.step(targets)
-        state = [as_tensor(getattr(sim, k), device) for k in READ]
-    sync(state)
+        for k in READ:  # the env's read-back into torch (DLPack views for MJX, conversions for numpy)
+            as_tensor(getattr(sim, k), device)
+    sync(sim)
     return sim.num_worlds * steps / (time.perf_counter() - t0)
 
 
@@ -61,21 +62,23 @@ def main() -> None:
     print(f"uptime: {uptime}")
     torch_device = args.device if args.device == "cpu" else "cuda:0"
 
-    def sync_torch(state):
+    def sync(sim):  # wait for the device: the last step's JAX program and torch's work on the state
+        if isinstance(sim, MjxSim):
+            jax.block_until_ready(sim.root_pos)
         if torch_device.startswith("cuda"):
             torch.cuda.synchronize()
 
     results = []
     for n in args.worlds:
         cpu = MujocoCpuSim(robot, n, num_threads=args.cpu_threads)
-        cpu_rates = [rate(cpu, torch_device, args.steps, sync_torch) for _ in range(args.repeats)]
+        cpu_rates = [rate(cpu, torch_device, args.steps, sync) for _ in range(args.repeats)]
         cpu.close()
         t0 = time.perf_counter()
         sim = MjxSim(robot, n, device=args.device)
         sim.step(np.tile(robot.default_joint_pos, (n, 1)))
         jax.block_until_ready(sim.root_pos)
         compile_s = time.perf_counter() - t0
-        mjx_rates = [rate(sim, torch_device, args.steps, sync_torch) for _ in range(args.repeats)]
+        mjx_rates = [rate(sim, torch_device, args.steps, sync) for _ in range(args.repeats)]
         r = {
             "worlds": n,
             "cpu_env_steps_per_s": statistics.median(cpu_rates),

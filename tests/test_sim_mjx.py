@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 import torch
 
+from rpgkit.assets import STAND_CLIP, asset
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import MotionLib
 from rpgkit.motionlib.ground import grounded_library
@@ -104,7 +105,8 @@ def test_as_tensor_shares_jax_memory(mjx):
 
 @pytest.mark.slow
 def test_standing_clip_matches_mujoco_cpu(mjx, robot):
-    lib = grounded_library(MotionLib.load(os.path.join(REPO, "datasets/samples/stand.npz"), robot="g1_23dof"))
+    with asset(STAND_CLIP) as path:  # the packaged standing clip
+        lib = grounded_library(MotionLib.load(path, robot="g1_23dof"))
     cpu, gpu = _pair(mjx, robot)
     times = np.array([0.0, 0.5, 1.0, 1.5]) % float(lib.lengths[0])
     _start((cpu, gpu), lib, times)

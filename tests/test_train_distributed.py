@@ -3,6 +3,8 @@ the CPU with the gloo backend (rsl-rl-lib's PPO averages the updates; rank 0 wri
 
 from __future__ import annotations
 
+import csv
+import dataclasses
 import os
 import socket
 import subprocess
@@ -35,14 +37,16 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _rank(rank: int, world: int, port: int, out: str) -> None:
+def _rank(rank: int, world: int, port: int, out: str, overlap: bool) -> None:
     """One rank of a 2-process run (started by torch.multiprocessing with the torchrun variables)."""
     os.environ.update(
         MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE=str(world), RANK=str(rank), LOCAL_RANK=str(rank)
     )
     from rpgkit.train.runner import train_experts
 
-    runner = train_experts(SAMPLE, os.path.join(out, "run"), tiny_cfg().replace(iterations=2), log=False)
+    cfg = tiny_cfg().replace(iterations=2)
+    cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, overlap=overlap))
+    runner = train_experts(SAMPLE, os.path.join(out, "run"), cfg, log=False)
     alg = runner.algs[0]
     torch.save(
         {
@@ -57,9 +61,11 @@ def _rank(rank: int, world: int, port: int, out: str) -> None:
 
 
 @pytest.mark.slow
-def test_two_gloo_ranks_train_one_set_of_networks(tmp_path):
+@pytest.mark.parametrize("overlap", [False, True], ids=["serial", "overlap"])
+def test_two_gloo_ranks_train_one_set_of_networks(tmp_path, overlap):
+    # overlap: the PPO update's collectives run on the update thread while the next rollout is collected
     torch.multiprocessing.start_processes(
-        _rank, args=(2, _free_port(), str(tmp_path)), nprocs=2, start_method="spawn", join=True
+        _rank, args=(2, _free_port(), str(tmp_path), overlap), nprocs=2, start_method="spawn", join=True
     )
     r0, r1 = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
     assert (r0["seed"], r1["seed"]) == (0, 1)  # each rank its own seed ...
@@ -67,10 +73,14 @@ def test_two_gloo_ranks_train_one_set_of_networks(tmp_path):
     torch.testing.assert_close(r0["actor"], r1["actor"])  # but one policy: the averaged updates
     torch.testing.assert_close(r0["norm_mean"], r1["norm_mean"])  # normalizer statistics pooled too
     fresh = tiny_cfg()
-    assert r0["env_steps"] == 2 * fresh.ppo.num_steps_per_env * fresh.num_envs * 2  # iterations x T x N x ranks
+    rollouts = 2 + overlap  # iterations (overlap collects one rollout ahead)
+    assert r0["env_steps"] == rollouts * fresh.ppo.num_steps_per_env * fresh.num_envs * 2  # x T x N x ranks
     run = tmp_path / "run"
     assert (run / "experts/punch/model_2.pt").is_file()
-    assert len((run / "metrics.csv").read_text().splitlines()) == 3  # rank 0 alone logs: header + 2 rows
+    with (run / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2  # rank 0 alone logs
+    assert all(r["punch/learning_rate"] for r in rows)  # the expert was updated (collectively) every iteration
 
 
 @pytest.mark.slow
