@@ -29,7 +29,7 @@ if [ $SMOKE = 1 ]; then
   export JAX_PLATFORMS=cpu XLA_FLAGS=${XLA_FLAGS:---xla_backend_optimization_level=0}
   DEVICE=cpu WORLDS="8" STEPS=3 REPEATS=1 TRAIN_ENVS=8 TRAIN_ITERS=3 CPU_ITERS=3
   TRAIN_CFG="ppo: {actor_hidden_dims: [32, 32], critic_hidden_dims: [32, 32], num_steps_per_env: 4}"
-  T_EQ=900 T_TP=600 T_MJX=600 T_CPU=300  # a shared 2-core machine compiles for minutes
+  T_EQ=1800 T_TP=1200 T_MJX=900 T_CPU=600  # a shared 2-core CPU compiles for many minutes
 else
   export XLA_FLAGS=${XLA_FLAGS:-}  # set (even empty): tests/conftest.py would pick the cheap CPU codegen
   DEVICE=cuda WORLDS="1024 4096" STEPS=50 REPEATS=3 TRAIN_ENVS=4096 TRAIN_ITERS=5 CPU_ITERS=3

@@ -70,8 +70,8 @@ def test_two_gloo_ranks_train_one_set_of_networks(tmp_path, overlap):
     r0, r1 = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
     assert (r0["seed"], r1["seed"]) == (0, 1)  # each rank its own seed ...
     assert not torch.equal(r0["mass_scale"], r1["mass_scale"])  # ... and its own randomized worlds
-    torch.testing.assert_close(r0["actor"], r1["actor"])  # but one policy: the averaged updates
-    torch.testing.assert_close(r0["norm_mean"], r1["norm_mean"])  # normalizer statistics pooled too
+    assert torch.equal(r0["actor"], r1["actor"])  # but one policy, bit for bit: the averaged updates
+    assert torch.equal(r0["norm_mean"], r1["norm_mean"])  # normalizer statistics pooled too
     fresh = tiny_cfg()
     rollouts = 2 + overlap  # iterations (overlap collects one rollout ahead)
     assert r0["env_steps"] == rollouts * fresh.ppo.num_steps_per_env * fresh.num_envs * 2  # x T x N x ranks
