@@ -8,7 +8,7 @@ import pytest
 from rpgkit.human import smpl
 from rpgkit.video.camera import PinholeCamera, solve_root_translation
 from rpgkit.video.grounding import estimate_grounding, image_contacts, pin_feet, sole_heights
-from rpgkit.video.ik import _jacobian, analytic_rotations, bones_smpl_frame, forward, solve_ik
+from rpgkit.video.ik import _COLUMN, _jacobian, analytic_rotations, bones_smpl_frame, forward, solve_ik
 from rpgkit.video.landmarks import DIRECT_JOINTS, SMPL_FROM_LANDMARKS, smpl_confidence, smpl_joints_from_landmarks
 from rpgkit.video.pose import LM
 from rpgkit.video.synthetic import camera_looking_at, landmarks_from_smpl_joints, synthetic_track
@@ -68,7 +68,8 @@ def test_geometric_jacobian_matches_finite_differences(rpgkit_data):
     from scipy.spatial.transform import Rotation
 
     h = 1e-6
-    for j, axis in ((0, 2), (J["left_hip"], 0), (J["spine3"], 1), (J["right_elbow"], 2)):
+    assert Jac.shape == (3, 72, 3 * 19 + 3)  # the 5 end joints' rotations move nothing: no columns
+    for j, axis in ((0, 2), (J["left_hip"], 0), (J["spine3"], 1), (J["right_elbow"], 2), (J["left_hand"], 1)):
         w = np.zeros(3)
         w[axis] = h
         g = glob.copy()
@@ -77,7 +78,10 @@ def test_geometric_jacobian_matches_finite_differences(rpgkit_data):
         loc = np.concatenate([g[:, :1], np.swapaxes(g[:, smpl.PARENTS[1:]], -1, -2) @ g[:, 1:]], axis=1)
         p2, _ = forward(loc, joints[:3, 0], bones)
         fd = (p2 - pos).reshape(3, -1) / h
-        np.testing.assert_allclose(Jac[:, :, 3 * j + axis], fd, atol=1e-5)
+        if _COLUMN[j] < 0:
+            np.testing.assert_allclose(fd, 0.0, atol=1e-5)
+        else:
+            np.testing.assert_allclose(Jac[:, :, 3 * _COLUMN[j] + axis], fd, atol=1e-5)
 
 
 def _is_ancestor(a, k):

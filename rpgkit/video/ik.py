@@ -180,23 +180,30 @@ def _local_from_global(glob: np.ndarray) -> np.ndarray:
     return local
 
 
+# The unknowns are the world rotation increments of the joints that move another joint (an end joint's
+# rotation moves nothing: its Jacobian columns are zero and its step is zero), then the root translation.
+_MOVERS = np.flatnonzero(_ANCESTORS.any(axis=0))
+_NM = len(_MOVERS)
+_COLUMN = np.full(NJ, -1)
+_COLUMN[_MOVERS] = np.arange(_NM)
 # (descendant k, ancestor j) pairs: the non-zero 3x3 blocks of the Jacobian
 _PAIR_K, _PAIR_J = np.nonzero(_ANCESTORS)
 _ROWS = (3 * _PAIR_K[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), dtype=int)
-_COLS = (3 * _PAIR_J[:, None, None] + np.arange(3)[None, None, :]) * np.ones((1, 3, 1), dtype=int)
+_COLS = (3 * _COLUMN[_PAIR_J][:, None, None] + np.arange(3)[None, None, :]) * np.ones((1, 3, 1), dtype=int)
 
 
 def _jacobian(pos: np.ndarray) -> np.ndarray:
-    """(T, 72, 75): d joint positions / (world rotation increments of the 24 joints, root translation)."""
+    """(T, 72, 3 M + 3): d joint positions / (world rotation increments of the M joints that move others,
+    ``_MOVERS``, then the root translation)."""
     T = pos.shape[0]
     r = pos[:, _PAIR_K] - pos[:, _PAIR_J]  # (T, P, 3) = p_k - p_j; w x r = -[r]x w
     blocks = np.zeros((T, len(_PAIR_K), 3, 3))
     blocks[:, :, 0, 1], blocks[:, :, 0, 2] = r[..., 2], -r[..., 1]
     blocks[:, :, 1, 0], blocks[:, :, 1, 2] = -r[..., 2], r[..., 0]
     blocks[:, :, 2, 0], blocks[:, :, 2, 1] = r[..., 1], -r[..., 0]
-    J = np.zeros((T, NJ * 3, NJ * 3 + 3))
+    J = np.zeros((T, NJ * 3, _NM * 3 + 3))
     J[:, _ROWS, _COLS] = blocks
-    J[:, :, NJ * 3:] = np.tile(np.eye(3), (NJ, 1))
+    J[:, :, _NM * 3:] = np.tile(np.eye(3), (NJ, 1))
     return J
 
 
@@ -251,7 +258,8 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
         diag = np.einsum("tii->ti", JtJ)
         A = JtJ + (lam[:, None] * (diag + 1e-3))[:, :, None] * np.eye(JtJ.shape[-1])
         step = np.linalg.solve(A, g[..., None])[..., 0]
-        w = step[:, : NJ * 3].reshape(T, NJ, 3)
+        w = np.zeros((T, NJ, 3))
+        w[:, _MOVERS] = step[:, : _NM * 3].reshape(T, _NM, 3)
         # a rotation at j turns the whole subtree: cumulative world increment along the chain
         cum = np.empty_like(w)
         cum[:, 0] = w[:, 0]
@@ -259,7 +267,7 @@ def solve_ik(targets: np.ndarray, weights: np.ndarray, offsets: np.ndarray, iter
             cum[:, k] = cum[:, PARENTS[k]] + w[:, k]
         dR = Rotation.from_rotvec(cum.reshape(-1, 3)).as_matrix().reshape(T, NJ, 3, 3)
         new_local = _local_from_global(dR @ glob)
-        new_root = root + step[:, NJ * 3:]
+        new_root = root + step[:, _NM * 3:]
         new_pos, new_glob = forward(new_local, new_root, bones)
         new_err = cost(new_pos, new_pos)
         better = new_err < err

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
@@ -35,9 +37,17 @@ def lowpass(x: np.ndarray, fps: float, cutoff_hz: float, order: int = 2) -> np.n
     nyq = 0.5 * fps
     if cutoff_hz <= 0 or cutoff_hz >= nyq or x.shape[0] < 4:
         return x.copy()
-    sos = butter(order, cutoff_hz / nyq, btype="low", output="sos")
+    sos = _butter_sos(order, cutoff_hz / nyq).copy()  # scipy's filter wants a writable array
     padlen = min(3 * (2 * len(sos) + 1) * 3, x.shape[0] - 1)
     return sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=padlen)
+
+
+@lru_cache(maxsize=64)
+def _butter_sos(order: int, wn: float) -> np.ndarray:
+    """The filter design is the same for every joint of a clip (and costs ~5 ms): made once per cut-off."""
+    sos = butter(order, wn, btype="low", output="sos")
+    sos.flags.writeable = False
+    return sos
 
 
 def finite_difference(x: np.ndarray, fps: float, order: int = 1) -> np.ndarray:
