@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import zipfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,15 +152,19 @@ class MediaPipePose:
                                       min_tracking_confidence=min_tracking_confidence)
             # the first call creates the TFLite delegates (and prints about it); an empty frame
             # finds nobody, so the tracker starts fresh on the first real frame
+            self._fresh = False
             self.reset()
 
     def reset(self) -> None:
         """Forget the person followed so far: the next frame runs the person detector again."""
-        self._pose.process(_BLANK)
+        if not self._fresh:  # after a frame with nobody found there is nothing to forget
+            self._pose.process(_BLANK)  # (the person detector on an empty image: ~25 ms)
+            self._fresh = True
 
     def __call__(self, rgb: np.ndarray) -> Landmarks33 | None:
         h, w = rgb.shape[:2]
         res = self._pose.process(rgb)
+        self._fresh = res.pose_landmarks is None
         if res.pose_landmarks is None or res.pose_world_landmarks is None:
             return None
         lm = res.pose_landmarks.landmark
@@ -224,9 +229,14 @@ def make_backend(name: str, **kwargs) -> PoseBackend:
 _TRACK_KEYS = ("image_xy", "world_xyz", "visibility", "detected", "frame_index")
 
 
-def save_landmarks(track: LandmarkTrack, path: str | os.PathLike) -> Path:
-    """Write a landmark track (``.npz``) atomically, with the landmark names stored beside the arrays."""
-    extra = {} if track.subject_box is None else {"subject_box": track.subject_box}
+def save_landmarks(track: LandmarkTrack, path: str | os.PathLike, extra: dict[str, np.ndarray] | None = None) -> Path:
+    """Write a landmark track (``.npz``) atomically, with the landmark names stored beside the arrays.
+
+    ``extra``: more arrays stored beside (the landmark cache's bookkeeping, :mod:`rpgkit.video.cache`).
+    """
+    extra = dict(extra or {})
+    if track.subject_box is not None:
+        extra["subject_box"] = track.subject_box
     return write_atomic(path, lambda f: np.savez(
         f, **{k: getattr(track, k) for k in _TRACK_KEYS}, fps=track.fps, image_size=np.asarray(track.image_size),
         backend=np.asarray(track.backend), landmark_names=np.asarray(LANDMARK_NAMES),
@@ -237,27 +247,34 @@ def load_landmarks(path: str | os.PathLike) -> LandmarkTrack:
     """Read a landmark track; raises :class:`MotionFormatError` naming the bad field."""
     path = Path(path)
     try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+        with np.load(path, allow_pickle=False) as data:
+            return _track_from(path, {k: data[k] for k in data.files})
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # not a zip, or a damaged member
         raise MotionFormatError(path, None, f"not a readable .npz file ({exc})") from None
+
+
+def _track_from(path: Path, data: dict[str, np.ndarray]) -> LandmarkTrack:
     for k in (*_TRACK_KEYS, "fps", "image_size", "landmark_names"):
-        if k not in data.files:
+        if k not in data:
             raise MotionFormatError(path, k, f"missing; a landmark file needs {list(_TRACK_KEYS)}")
     names = tuple(str(n) for n in data["landmark_names"])
     if names != LANDMARK_NAMES:
         raise MotionFormatError(path, "landmark_names", f"expected the 33 BlazePose names {list(LANDMARK_NAMES)}")
-    T = data["detected"].shape[0]
-    for k, shape in (("image_xy", (T, 33, 2)), ("world_xyz", (T, 33, 3)), ("visibility", (T, 33))):
+    T = data["detected"].shape[0] if data["detected"].ndim == 1 else -1
+    for k, shape in (("detected", (T,)), ("frame_index", (T,)), ("image_xy", (T, 33, 2)), ("world_xyz", (T, 33, 3)),
+                     ("visibility", (T, 33))):
         if data[k].shape != shape:
             raise MotionFormatError(path, k, f"expected shape {shape}, got {data[k].shape}")
+    if data["image_size"].shape != (2,):
+        raise MotionFormatError(path, "image_size", f"expected (width, height), got shape {data['image_size'].shape}")
     w, h = (int(v) for v in data["image_size"])
     box = None
-    if "subject_box" in data.files:
+    if "subject_box" in data:
         box = data["subject_box"].astype(np.float64)
         if box.shape != (T, 4):
             raise MotionFormatError(path, "subject_box", f"expected shape {(T, 4)}, got {box.shape}")
     return LandmarkTrack(data["image_xy"].astype(np.float64), data["world_xyz"].astype(np.float64),
                          data["visibility"].astype(np.float64), data["detected"].astype(bool),
                          data["frame_index"].astype(np.int64), float(data["fps"]), (w, h),
-                         str(data["backend"]) if "backend" in data.files else "npz", box,
-                         str(data["subject"]) if "subject" in data.files else "")
+                         str(data["backend"]) if "backend" in data else "npz", box,
+                         str(data["subject"]) if "subject" in data else "")

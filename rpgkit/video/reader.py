@@ -2,11 +2,14 @@
 
 Frames come out as RGB ``uint8`` arrays ``(H, W, 3)``, already turned upright when the file carries
 rotation metadata (a phone video shot in portrait), because OpenCV's FFmpeg backend applies the
-display matrix by default (``CAP_PROP_ORIENTATION_AUTO``).
+display matrix by default (``CAP_PROP_ORIENTATION_AUTO``). A reader made with ``upright=False`` yields
+the frames as stored instead (turning a whole 1080x1920 frame costs more than turning the small crop
+the pose model needs); :func:`upright_window` maps a window of the upright image into them.
 """
 
 from __future__ import annotations
 
+import copy
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -100,6 +103,24 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
     return VideoInfo(path, fps, max(count, 1), int(w), int(h), rot, codec)
 
 
+# OpenCV's turn for each display rotation (the upright image is the stored one turned clockwise by it)
+ROTATE_CODES = {90: cv2.ROTATE_90_CLOCKWISE, 180: cv2.ROTATE_180, 270: cv2.ROTATE_90_COUNTERCLOCKWISE}
+
+
+def upright_window(x0: int, y0: int, side: int, stored_size: tuple[int, int], rotation: int) -> tuple[int, int]:
+    """Top-left corner, in a stored frame of ``stored_size (w, h)``, of the square window whose top-left
+    corner in the upright image is ``(x0, y0)``: the same pixels, turned by ``rotation`` degrees (0, 90,
+    180, 270; :data:`ROTATE_CODES` turns the stored window upright)."""
+    ws, hs = stored_size
+    if rotation == 90:
+        return y0, hs - x0 - side
+    if rotation == 180:
+        return ws - x0 - side, hs - y0 - side
+    if rotation == 270:
+        return ws - y0 - side, x0
+    return x0, y0
+
+
 class VideoReader:
     """Iterate over the frames of one video within a :class:`FrameRange`.
 
@@ -110,7 +131,7 @@ class VideoReader:
     """
 
     def __init__(self, path: str | os.PathLike, frames: FrameRange = FrameRange(), allow_short: bool = False,
-                 bgr: bool = False):
+                 bgr: bool = False, upright: bool = True):
         self.info = probe_video(path)
         if frames.start < 0 or frames.stride < 1 or (frames.end is not None and frames.end <= frames.start):
             raise VideoError(self.info.path, f"bad frame range start={frames.start} end={frames.end} "
@@ -121,7 +142,18 @@ class VideoReader:
         self.frames = frames
         self.allow_short = allow_short
         self.bgr = bgr  # yield OpenCV's BGR frames as decoded (saves a full-frame conversion)
+        self.upright = upright  # False: frames as stored, ``info.rotation_deg`` still to be applied
         self.indices = frames.indices(self.info.frame_count)
+
+    def reformatted(self, bgr: bool, upright: bool = True, skip: int = 0) -> VideoReader:
+        """The same video and frames in another pixel format (without probing the file again), leaving
+        out the first ``skip`` frames (a resumed run)."""
+        other = copy.copy(self)
+        other.bgr, other.upright = bgr, upright
+        if skip > 0:
+            other.frames = FrameRange(self.indices[skip], self.frames.end, self.frames.stride)
+            other.indices = self.indices[skip:]
+        return other
 
     @property
     def fps(self) -> float:
@@ -132,9 +164,12 @@ class VideoReader:
         return len(self.indices)
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        """Yield ``(frame_index, rgb (H, W, 3) uint8)`` (BGR when the reader was made with ``bgr=True``)."""
+        """Yield ``(frame_index, rgb (H, W, 3) uint8)`` (BGR when the reader was made with ``bgr=True``;
+        as stored, not turned upright, with ``upright=False``)."""
         cap = _open(self.info.path)
         try:
+            if not self.upright:
+                cap.set(cv2.CAP_PROP_ORIENTATION_AUTO, 0)
             if self.frames.start > 0:
                 cap.set(cv2.CAP_PROP_POS_FRAMES, self.frames.start)
             i = self.frames.start

@@ -119,6 +119,7 @@ class SubjectSpec:
 # --- appearance: what the person wears ---------------------------------------------------------------
 
 _HIST_BINS = (12, 3, 2)  # hue, saturation, value (coarse in value: shading changes it most)
+LOOK_SHAPE = (2, int(np.prod(_HIST_BINS)))  # what appearance() returns: torso and thigh histograms
 _TORSO = [LM[n] for n in ("left_shoulder", "right_shoulder", "right_hip", "left_hip")]
 _LEGS = [LM[n] for n in ("left_hip", "right_hip", "right_knee", "left_knee")]
 

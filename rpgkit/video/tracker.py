@@ -33,7 +33,8 @@ import cv2
 import numpy as np
 
 from rpgkit.video.pose import LM, Landmarks33, PoseBackend, reset_backend
-from rpgkit.video.subject import Box, Person, _mask_person, appearance, appearance_distance
+from rpgkit.video.reader import ROTATE_CODES, upright_window
+from rpgkit.video.subject import LOOK_SHAPE, Box, Person, _mask_person, appearance, appearance_distance
 
 _SHOULDERS = [LM["left_shoulder"], LM["right_shoulder"]]
 _HIPS = [LM["left_hip"], LM["right_hip"]]
@@ -76,18 +77,30 @@ def _torso_px(img: np.ndarray) -> float:
     return float(np.linalg.norm(img[_SHOULDERS].mean(axis=0) - img[_HIPS].mean(axis=0)))
 
 
-def crop_square(frame: np.ndarray, centre: np.ndarray, side: float,
-                out_px: int) -> tuple[np.ndarray, float, np.ndarray]:
+def crop_square(frame: np.ndarray, centre: np.ndarray, side: float, out_px: int,
+                rotation: int = 0) -> tuple[np.ndarray, float, np.ndarray]:
     """``out_px`` square crop of ``frame`` around ``centre`` with ``side`` pixels (padded grey outside).
 
     Returns the crop, the scale (crop px per frame px) and the crop's top-left corner in the frame, so
     a crop pixel ``u`` is the frame pixel ``u / scale + corner``. Only the part inside the frame is
     resized and pasted, so padding costs nothing at full resolution.
+
+    ``rotation``: ``frame`` is stored turned (a portrait phone video read with ``upright=False``); centre,
+    corner and crop are then of the upright image, and only the small crop is turned upright.
     """
-    h, w = frame.shape[:2]
     side_i = max(int(round(side)), 8)
-    s = out_px / side_i
     x0, y0 = int(round(centre[0] - side_i / 2)), int(round(centre[1] - side_i / 2))
+    if rotation:
+        sx, sy = upright_window(x0, y0, side_i, (frame.shape[1], frame.shape[0]), rotation)
+        crop = cv2.rotate(_paste_square(frame, sx, sy, side_i, out_px), ROTATE_CODES[rotation])
+    else:
+        crop = _paste_square(frame, x0, y0, side_i, out_px)
+    return crop, out_px / side_i, np.array([x0, y0], float)
+
+
+def _paste_square(frame: np.ndarray, x0: int, y0: int, side_i: int, out_px: int) -> np.ndarray:
+    h, w = frame.shape[:2]
+    s = out_px / side_i
     xa, ya, xb, yb = max(x0, 0), max(y0, 0), min(x0 + side_i, w), min(y0 + side_i, h)
     out = np.full((out_px, out_px, 3), _PAD[0], np.uint8)
     # destination of the part inside the frame, in crop pixels (the same mapping as u = (x - x0) * s)
@@ -97,7 +110,7 @@ def crop_square(frame: np.ndarray, centre: np.ndarray, side: float,
         roi = frame[ya:yb, xa:xb]
         # bilinear, as MediaPipe itself samples whole frames (area averaging costs ~10x more here)
         out[v0:v1, u0:u1] = cv2.resize(roi, (u1 - u0, v1 - v0), interpolation=cv2.INTER_LINEAR)
-    return out, s, np.array([x0, y0], float)
+    return out
 
 
 class SubjectTracker:
@@ -105,12 +118,13 @@ class SubjectTracker:
 
     ``backend`` is a pose backend used on crops (MediaPipe in video mode); ``start`` the person chosen
     in the first frame (:func:`rpgkit.video.subject.choose`) or just a box. ``bgr``: frames come in
-    OpenCV's BGR order (only the crop is converted).
+    OpenCV's BGR order (only the crop is converted); ``rotation``: frames come as stored in a file with
+    that display rotation (only the crop is turned upright). ``image_size`` is of the upright image.
     """
 
     def __init__(self, backend: PoseBackend, start: Person | Box, fps: float, image_size: tuple[int, int],
-                 cfg: TrackerConfig = TrackerConfig(), bgr: bool = True) -> None:
-        self.est, self.cfg, self.fps, self.bgr = backend, cfg, float(fps), bgr
+                 cfg: TrackerConfig = TrackerConfig(), bgr: bool = True, rotation: int = 0) -> None:
+        self.est, self.cfg, self.fps, self.bgr, self.rotation = backend, cfg, float(fps), bgr, rotation
         self.image_size = image_size
         box = start.box if isinstance(start, Person) else start
         self.box = box
@@ -124,6 +138,36 @@ class SubjectTracker:
         self.log = TrackerLog()
         self._near, self._look_d, self._look = False, 0.0, None  # of the detection being checked
         self._since_look = 0
+
+    # --- saving and resuming (the landmark cache of an interrupted run) ---------------------------------
+
+    def state(self) -> dict[str, np.ndarray]:
+        """What the tracker knows about the subject, as arrays (see :meth:`restore`)."""
+        none = np.full(LOOK_SHAPE, np.nan)
+        return {"box": self.box.as_array(), "vel": np.asarray(self.vel, float),
+                "scalars": np.array([self.side, self.height, np.nan if self.torso is None else self.torso]),
+                "counts": np.array([self.lost, self._since_look, self.log.rejections, self.log.reacquisitions]),
+                "look": none if self.look is None else self.look, "look_first":
+                none if self.look_first is None else self.look_first}
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`state` of a tracker that saw the frames before (the pose model starts afresh)."""
+        def look(a):
+            a = np.asarray(a, float)
+            return None if not np.isfinite(a).all() else a
+
+        self.box = Box(*(float(v) for v in state["box"]))
+        self.vel = np.asarray(state["vel"], float).copy()
+        side, height, torso = (float(v) for v in state["scalars"])
+        self.side, self.height, self.torso = side, height, torso if np.isfinite(torso) else None
+        lost, since, rejections, reacquisitions = (int(v) for v in state["counts"])
+        self.lost, self._since_look = lost, since
+        self.log.rejections, self.log.reacquisitions = rejections, reacquisitions
+        self.look, self.look_first = look(state["look"]), look(state["look_first"])
+
+    @staticmethod
+    def state_shapes() -> dict[str, tuple[int, ...]]:
+        return {"box": (4,), "vel": (2,), "scalars": (3,), "counts": (4,), "look": LOOK_SHAPE, "look_first": LOOK_SHAPE}
 
     # --- prediction ---------------------------------------------------------------------------------
 
@@ -191,7 +235,7 @@ class SubjectTracker:
 
     def __call__(self, frame: np.ndarray) -> Landmarks33 | None:
         centre, side = self._window()
-        crop, s, corner = crop_square(frame, centre, side, self.cfg.crop_px)
+        crop, s, corner = crop_square(frame, centre, side, self.cfg.crop_px, self.rotation)
         rgb = cv2.cvtColor(crop, cv2.COLOR_BGR2RGB) if self.bgr else crop
         self.log.windows.append([corner[0], corner[1], side, side])
         fill = np.array(_PAD, np.uint8)
