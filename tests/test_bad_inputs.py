@@ -115,3 +115,35 @@ def test_plain_pickles_of_every_protocol_load(tmp_path):
         res = runner.invoke(app, ["motion", "info", str(f)])
         assert res.exit_code == 0, f"{f.name}: {res.output}"
         assert "frames 91" in res.output
+
+
+@pytest.mark.parametrize("size", [(16, 12), (12, 16), (96, 40), (62, 48)])
+def test_a_video_too_small_for_the_pose_model_is_refused(tmp_path, size):
+    import cv2
+    import numpy as np
+
+    path = tmp_path / "tiny.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, size)
+    for i in range(6):
+        w.write(np.full((size[1], size[0], 3), 30 * i, np.uint8))
+    w.release()
+    out = tmp_path / "v.npz"
+    res = runner.invoke(app, ["video", str(path), "-o", str(out), "--landmarks", str(tmp_path / "lm.npz")])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2
+    assert lines == [f"error: {path}: field 'frame size': {size[0]}x{size[1]} pixels is too small for the pose "
+                     "model; rpgkit video needs at least 64x48 (or 48x64)"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.avi"]
+
+
+def test_the_smallest_frame_size_reaches_the_pose_model(tmp_path):
+    import cv2
+    import numpy as np
+
+    path = tmp_path / "small.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (48, 64))
+    for i in range(6):
+        w.write(np.full((64, 48, 3), 30 * i, np.uint8))
+    w.release()
+    res = runner.invoke(app, ["video", str(path), "-o", str(tmp_path / "v.npz")])
+    assert res.exit_code == 2 and "no person found in any of the 6 frames" in res.output  # an empty room

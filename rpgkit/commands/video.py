@@ -23,7 +23,9 @@ def register(app: typer.Typer) -> None:
                                     "onnx (with --model)."),
         model: Path = typer.Option(None, help="ONNX pose model for --backend onnx (contract: rpgkit.video."
                                    "onnx_backend)."),
-        landmarks: Path = typer.Option(None, help="Landmark cache .npz: reused when it matches, else written."),
+        landmarks: Path = typer.Option(None, help="Landmark cache .npz: reused when it matches, else written; "
+                                       "saved every 10 s and on Ctrl-C, so running the same command again "
+                                       "resumes an interrupted run."),
         subject: str = typer.Option("auto", help="Whom to follow: auto (most visible, central, longest present), "
                                     "largest, center, X,Y,W,H (a box in pixels) or N (N-th from the left), or "
                                     "none (the pose model on whole frames)."),
@@ -75,9 +77,11 @@ def register(app: typer.Typer) -> None:
                 raise RpgkitError(f"{video_path}: the clip is not trustworthy ({doubt}); no clip written "
                                   f"(--subject, --start/--end choose whom and when){see}")
             fit.clip.save(out)
+            resumed = f" (resumed after frame {run.resumed_frames} of an interrupted run)" if run.resumed_frames else ""
             console.print(f"wrote {out}: {rep['frames']} frames at {rep['fps']:.2f} fps, detected "
                           f"{100 * rep['detected_frac']:.1f}%, {rep['fps_processed']:.1f} frames/s"
-                          f"{' (landmarks reused)' if run.reused_landmarks else ''}", highlight=False)
+                          f"{' (landmarks reused)' if run.reused_landmarks else ''}"
+                          f"{resumed}", highlight=False)
             console.print(f"  reprojection {rep['reprojection_px_mean']:.1f} px, jitter {rep['jitter']:.2f} m/s^2, "
                           f"feet on ground {rep['foot_ground_err_mm']:.1f} mm, stature {rep['stature_m']:.2f} m, "
                           f"gravity from {rep['gravity_from']}", highlight=False)

@@ -3,8 +3,10 @@
 Decoding runs in a background thread (OpenCV releases the GIL while it decodes), so the pose model
 never waits for frames. With a subject (the default, ``SubjectSpec("auto")``) the pose model runs on a
 crop that follows one person (:mod:`rpgkit.video.tracker`); ``subject=None`` gives it whole frames.
-A landmark cache (``landmarks_path``) makes a long run resumable: when the file exists and matches
-the video, frame range and subject choice, the pose model is skipped.
+A landmark cache (``landmarks_path``, :mod:`rpgkit.video.cache`) makes a long run resumable: when the
+file holds all frames of the same video, frame range and subject choice, the pose model is skipped;
+an unfinished one (Ctrl-C, kill -9) is continued from its next frame. Frames smaller than
+:data:`MIN_FRAME_SIZE` are refused.
 """
 
 from __future__ import annotations
@@ -19,20 +21,18 @@ from pathlib import Path
 
 import numpy as np
 
+from rpgkit.errors import Interrupted
+from rpgkit.video.cache import CacheKey, LandmarkCache, Resume
 from rpgkit.video.fit import FitConfig, VideoFit, fit_track
-from rpgkit.video.pose import (
-    LandmarkTrack,
-    PoseBackend,
-    load_landmarks,
-    make_backend,
-    reset_backend,
-    save_landmarks,
-)
-from rpgkit.video.reader import FrameRange, VideoError, VideoReader
+from rpgkit.video.pose import LandmarkTrack, PoseBackend, make_backend, reset_backend
+from rpgkit.video.reader import ROTATE_CODES, FrameRange, VideoError, VideoInfo, VideoReader
 from rpgkit.video.subject import Box, Person, SubjectSpec, choose, find_people, presence_in
 from rpgkit.video.tracker import SubjectTracker, TrackerConfig, TrackerLog
 
 IMAGE_BACKENDS = ("mediapipe", "onnx")  # backends that look at pixels (and so can run on crops)
+# (longer side, shorter side) px: below, the pose model finds nobody, or garbage (a 16x9 taiji.mp4 gave
+# 7 % "detected" and no reprojection; at 64x36 2 %; at 96x54 95 % and a 1.6 m stature, as at 720p)
+MIN_FRAME_SIZE = (64, 48)
 
 
 def prefetch(frames: Iterator, depth: int = 8) -> Iterator:
@@ -97,6 +97,7 @@ class VideoRun:
     pose_s: float  # time spent inside the pose backend (and the tracker around it)
     reused_landmarks: bool
     tracking: Tracking | None = None  # None for whole-frame runs and reused landmarks
+    resumed_frames: int = 0  # frames whose landmarks came from an interrupted run's cache
 
 
 def still_image(est: PoseBackend):
@@ -151,60 +152,104 @@ def select_subject(reader: VideoReader, spec: SubjectSpec, finder, scan_s: float
 
 def estimate_landmarks(reader: VideoReader, backend: str = "mediapipe", progress=None,
                        subject: SubjectSpec | None = None, tracker_cfg: TrackerConfig = TrackerConfig(),
+                       cache: LandmarkCache | None = None, resume: Resume | None = None,
                        **backend_kwargs) -> tuple[LandmarkTrack, float, Tracking | None]:
     """Run a pose backend over the reader's frames: returns the track, seconds spent in the model (and
     the tracker), and what the tracker did. With ``subject`` (image backends only) the pose model
     follows that person on crops; frames before the subject is first seen are undetected.
 
-    ``progress(done, total)`` is called after every frame when given.
+    ``progress(done, total)`` is called after every frame when given. ``cache``: the unfinished track
+    is saved there every ``cache.every_s`` seconds and on Ctrl-C (the
+    ``KeyboardInterrupt`` then goes on); ``resume``: an unfinished cache to continue from its next frame.
     """
     info = reader.info
     selection = tracker = None
     tracked = subject is not None and backend in IMAGE_BACKENDS
+    done = resume.frames if resume is not None else 0
     est = make_backend(backend, **backend_kwargs)
-    if tracked:
+    if tracked and resume is None:
         try:
             selection = select_subject(reader, subject, still_image(est))
         except BaseException:
             est.close()
             raise
         reset_backend(est)
+    elif tracked:
+        pos, index, people = (int(v) for v in resume.selection)
+        selection = Selection(pos, index, Box(*(float(v) for v in resume.tracker["box"])), people, subject)
+    # the tracker crops frames as decoded (BGR, a portrait video still lying on its side) and converts
+    # and turns only the crop
+    rotation = info.rotation_deg if info.rotation_deg in ROTATE_CODES else 0
     if selection is not None:
-        tracker = SubjectTracker(est, selection.start, reader.fps, (info.width, info.height), tracker_cfg, bgr=True)
-    samples, indices, boxes = [], [], []
+        tracker = SubjectTracker(est, selection.start, reader.fps, (info.width, info.height), tracker_cfg,
+                                 bgr=True, rotation=rotation)
+        if resume is not None:
+            tracker.restore(resume.tracker)
+    samples = resume.samples() if resume is not None else []
+    indices = resume.track.frame_index.tolist() if resume is not None else []
+    boxes = list(resume.track.subject_box) if resume is not None and tracked else []
     pose_s = 0.0
-    frames = VideoReader(info.path, reader.frames, reader.allow_short, bgr=True) if tracked else reader
+    frames = reader.reformatted(bgr=True, upright=not rotation, skip=done) if tracked else reader.reformatted(
+        reader.bgr, reader.upright, skip=done)
+
+    def partial() -> LandmarkTrack:
+        m = min(len(samples), len(indices), len(boxes) if tracked else len(samples))  # Ctrl-C between appends
+        return LandmarkTrack.from_frames(samples[:m], indices[:m], reader.fps, (info.width, info.height), est.name,
+                                         np.asarray(boxes[:m]).reshape(-1, 4) if tracked else None,
+                                         str(subject) if tracked else "")
+
+    def save_partial() -> None:
+        if cache is not None and samples and (not tracked or tracker is not None):
+            sel = (selection.position, selection.frame_index, selection.people) if selection is not None else None
+            cache.save(partial(), False, tracker.state() if tracker is not None else None, sel)
+
+    last_save = time.perf_counter()
     try:
-        for n, (i, image) in enumerate(prefetch(iter(frames)), start=1):
+        for n, (i, image) in enumerate(prefetch(iter(frames)), start=done + 1):
             t0 = time.perf_counter()
+            box = None
             if not tracked:
-                samples.append(est(image))
+                sample = est(image)
             elif tracker is None or n - 1 < selection.position:
-                samples.append(None)
-                boxes.append(np.full(4, np.nan))
+                sample, box = None, np.full(4, np.nan)
             else:
-                samples.append(tracker(image))
-                boxes.append(tracker.log.boxes[-1])
+                sample = tracker(image)
+                box = tracker.log.boxes[-1]
             pose_s += time.perf_counter() - t0
+            samples.append(sample)
+            if tracked:
+                boxes.append(box)
             indices.append(i)
             if progress is not None:
                 progress(n, len(reader))
+            if cache is not None and time.perf_counter() - last_save >= cache.every_s:
+                save_partial()
+                last_save = time.perf_counter()
+    except KeyboardInterrupt:
+        save_partial()
+        raise
     finally:
         est.close()
     if not samples:
         raise VideoError(info.path, "no frame could be decoded in the requested range")
-    track = LandmarkTrack.from_frames(samples, indices, reader.fps, (info.width, info.height), est.name,
-                                      np.asarray(boxes).reshape(-1, 4) if tracked else None,
-                                      str(subject) if tracked else "")
+    track = partial()
     tracking = Tracking(selection, tracker.log if tracker is not None else TrackerLog()) if tracked else None
     return track, pose_s, tracking
 
 
-def _cache_matches(track: LandmarkTrack, reader: VideoReader, subject: str) -> bool:
-    return (track.frame_index.tolist() == list(reader.indices)[: track.num_frames]
-            and track.num_frames >= len(reader) - 2
-            and tuple(track.image_size) == (reader.info.width, reader.info.height)
-            and track.subject == subject)
+def check_frame_size(info: VideoInfo) -> None:
+    """Refuse frames too small for the pose model to find a person in (:data:`MIN_FRAME_SIZE`)."""
+    long_px, short_px = MIN_FRAME_SIZE
+    if max(info.width, info.height) < long_px or min(info.width, info.height) < short_px:
+        raise VideoError(info.path, f"field 'frame size': {info.width}x{info.height} pixels is too small for the "
+                         f"pose model; rpgkit video needs at least {long_px}x{short_px} (or {short_px}x{long_px})")
+
+
+def _backend_label(backend: str, backend_kwargs: dict | None) -> str:
+    """The backend and its settings (an ONNX model's file), as the landmark cache records them."""
+    if not backend_kwargs:
+        return backend
+    return backend + "(" + ", ".join(f"{k}={v}" for k, v in sorted(backend_kwargs.items())) + ")"
 
 
 def video_to_clip(path: str | os.PathLike, frames: FrameRange = FrameRange(), cfg: FitConfig = FitConfig(),
@@ -213,25 +258,48 @@ def video_to_clip(path: str | os.PathLike, frames: FrameRange = FrameRange(), cf
                   subject: SubjectSpec | None = SubjectSpec(), tracker_cfg: TrackerConfig = TrackerConfig()
                   ) -> VideoRun:
     """Fit an SMPL clip to one person in a video (``subject``, see :mod:`rpgkit.video.subject`; ``None``:
-    whole frames). Raises :class:`VideoError` on bad input or nobody seen."""
+    whole frames). Raises :class:`VideoError` on bad input or nobody seen.
+
+    ``landmarks_path``: the landmark cache (:mod:`rpgkit.video.cache`): a finished one is reused, an
+    unfinished one (Ctrl-C, kill -9) resumed; on Ctrl-C it is saved and :class:`Interrupted` raised.
+    """
     t0 = time.perf_counter()
     reader = VideoReader(path, frames)
-    track, pose_s, reused, tracking = None, 0.0, False, None
+    check_frame_size(reader.info)
+    track, pose_s, reused, tracking, resume = None, 0.0, False, None, None
     tracked = subject is not None and backend in IMAGE_BACKENDS
-    if landmarks_path is not None and Path(landmarks_path).is_file():
-        cached = load_landmarks(landmarks_path)
-        if _cache_matches(cached, reader, str(subject) if tracked else ""):
-            track, reused = cached, True
+    cache = None
+    if landmarks_path is not None:
+        key = CacheKey.of(reader, _backend_label(backend, backend_kwargs), str(subject) if tracked else "")
+        cache = LandmarkCache(landmarks_path, reader, key)
+        found = cache.read()
+        if isinstance(found, Resume):
+            resume = found
+        elif found is not None:
+            track, reused = found, True
     if track is None:
-        track, pose_s, tracking = estimate_landmarks(reader, backend, progress, subject, tracker_cfg,
-                                                     **(backend_kwargs or {}))
-        if landmarks_path is not None:
-            save_landmarks(track, landmarks_path)
+        try:
+            track, pose_s, tracking = estimate_landmarks(reader, backend, progress, subject, tracker_cfg, cache,
+                                                         resume, **(backend_kwargs or {}))
+        except KeyboardInterrupt:
+            if cache is None or cache.saved_frames == 0:
+                raise
+            raise Interrupted(f"interrupted, saved the landmarks of the first {cache.saved_frames} of {len(reader)} "
+                              f"frames in {cache.path} (run the same command again to resume)") from None
+        if cache is not None:
+            cache.save(track, complete=True)
     if not track.detected.any():
         raise VideoError(reader.info.path, f"no person found in any of the {track.num_frames} frames "
                          f"({frames.start}..{frames.end or reader.info.frame_count}, stride {frames.stride})")
-    fit = fit_track(track, cfg, source=Path(path).name)
-    return VideoRun(fit, time.perf_counter() - t0, pose_s, reused, tracking)
+    try:
+        fit = fit_track(track, cfg, source=Path(path).name)
+    except KeyboardInterrupt:
+        if cache is None:
+            raise
+        raise Interrupted(f"interrupted while fitting; the landmarks of all {track.num_frames} frames are saved in "
+                          f"{cache.path} (run the same command again to reuse them)") from None
+    return VideoRun(fit, time.perf_counter() - t0, pose_s, reused, tracking,
+                    resume.frames if resume is not None else 0)
 
 
 def detected_runs(detected: np.ndarray) -> int:
