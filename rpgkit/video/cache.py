@@ -4,8 +4,9 @@ The cache is a landmark file (:func:`rpgkit.video.pose.save_landmarks`) plus wha
 again (:class:`CacheKey`): the video it was made from (file size, frame count, fps, frame size, codec),
 the frame range, the pose backend and the ``--subject`` choice, and whether it covers every frame.
 
-While the pose model runs, the cache is rewritten every :data:`CHECKPOINT_S` seconds and on Ctrl-C with
-the frames done so far and the subject tracker's state. Every write goes to a temp file that is then
+While the pose model runs, the cache is rewritten every :data:`CHECKPOINT_S` seconds (less often when a
+long video's cache takes a while to write: saving stays under ~5 % of the run) and on Ctrl-C, with the
+frames done so far and the subject tracker's state. Every write goes to a temp file that is then
 renamed onto the cache, so a kill -9 at any moment leaves the previous version or the new one, never
 a half-written file (a temp file it leaves is removed by the next run). The same command run again
 resumes at the next frame: the tracker continues from its saved state; the pose model starts afresh

@@ -203,7 +203,7 @@ def estimate_landmarks(reader: VideoReader, backend: str = "mediapipe", progress
             sel = (selection.position, selection.frame_index, selection.people) if selection is not None else None
             cache.save(partial(), False, tracker.state() if tracker is not None else None, sel)
 
-    last_save = time.perf_counter()
+    last_save, save_s = time.perf_counter(), 0.0
     try:
         for n, (i, image) in enumerate(prefetch(iter(frames)), start=done + 1):
             t0 = time.perf_counter()
@@ -222,9 +222,12 @@ def estimate_landmarks(reader: VideoReader, backend: str = "mediapipe", progress
             indices.append(i)
             if progress is not None:
                 progress(n, len(reader))
-            if cache is not None and time.perf_counter() - last_save >= cache.every_s:
+            # a long video's cache takes a while to write: saving stays under ~5 % of the run
+            if cache is not None and time.perf_counter() - last_save >= max(cache.every_s, 20 * save_s):
+                t_save = time.perf_counter()
                 save_partial()
                 last_save = time.perf_counter()
+                save_s = last_save - t_save
     except KeyboardInterrupt:
         save_partial()
         raise
