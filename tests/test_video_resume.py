@@ -79,6 +79,8 @@ def test_a_cache_for_anything_else_is_not_used(cache, tmp_path):
     assert cache.read() is None
     cache.save(_track(9), complete=True)  # "finished" with frames missing
     assert cache.read() is None
+    cache.save(_track(20), complete=False)  # killed after the last frame, before the finished save
+    assert isinstance(cache.read(), LandmarkTrack)
 
 
 def test_a_file_that_is_not_a_landmark_cache_is_refused_and_kept(cache):

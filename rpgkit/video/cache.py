@@ -116,11 +116,12 @@ class LandmarkCache:
         if complete:
             # the container may promise a frame or two more than it holds (see VideoReader._short)
             return track if n >= len(indices) - 2 else None
-        if n >= len(indices):
-            return None
+        if n >= len(indices):  # killed after the last frame, before the finished cache was written
+            return track
         tracker = self._tracker_state(data)
         selection = data.get(f"{_PREFIX}selection")
-        if self.key.subject and (tracker is None or selection is None or selection.shape != (3,)):
+        if self.key.subject and (tracker is None or selection is None or selection.shape != (3,)
+                                 or track.subject_box is None):
             return None
         return Resume(track, tracker, selection)
 
