@@ -203,6 +203,9 @@ def test_gating_trains_with_overlap_and_old_runs_resume(expert_run, tmp_path):
     assert runner.iteration == 2 and float(runner.policy.gate.mlp[-1].weight.detach().abs().sum()) > 0
     row = list(csv.DictReader((tmp_path / "ov" / "metrics.csv").open()))[-1]
     assert float(row["smooth_loss"]) >= 0 and float(row["learn_s"]) > 0
+    # a second learn() call: the previous call's last rollout (never learnt from) must not overflow a storage
+    runner.learn(1)
+    assert runner.iteration == 3
     # rewrite its latest.pt as the former runner wrote it (own PPO state), then resume it
     from rpgkit.policy.gating import read_bundle
 
@@ -220,4 +223,4 @@ def test_gating_trains_with_overlap_and_old_runs_resume(expert_run, tmp_path):
     torch.save(b, latest)
     again = train_gating(expert_run, tmp_path / "ov", _cfg(iterations=1, ppo={"overlap": True}), resume=True,
                          log=False)
-    assert again.iteration == 3
+    assert again.iteration == 4

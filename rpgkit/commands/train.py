@@ -19,7 +19,7 @@ def register(app: typer.Typer) -> None:
         motions: str = typer.Option(..., help="Reference motions: YAML manifest, folder, or motion file."),
         out: Path = typer.Option(..., help="Run folder (config.yaml, experts/<skill>/*.pt, tb/, metrics.csv)."),
         num_envs: int = typer.Option(None, help="Parallel simulated worlds (default from config: 64)."),
-        iterations: int = typer.Option(None, help="PPO iterations (24 control steps per world each)."),
+        iterations: int = typer.Option(None, help="PPO iterations (ppo.num_steps_per_env control steps per world)."),
         baseline: bool = typer.Option(
             False, help="ASAP-style baseline: independent single-skill experts, no RPG transitions or time jumps."
         ),
@@ -71,7 +71,7 @@ def register(app: typer.Typer) -> None:
         experts: Path = typer.Option(..., help="Expert run folder (`rpgkit train experts --out`)."),
         out: Path = typer.Option(..., help="Gating run folder (config.yaml, gating/*.pt bundles, tb/, metrics.csv)."),
         num_envs: int = typer.Option(None, help="Parallel simulated worlds (default 64)."),
-        iterations: int = typer.Option(None, help="PPO iterations (24 control steps per world each)."),
+        iterations: int = typer.Option(None, help="PPO iterations (ppo.num_steps_per_env control steps per world)."),
         config: Path = typer.Option(None, help="YAML with GatingConfig fields to override."),
         motions: Path = typer.Option(None, help="Reference motions (default: the expert run's stored motions)."),
         skills: str = typer.Option(None, help="Comma-separated subset of the experts (default: all)."),

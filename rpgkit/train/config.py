@@ -134,7 +134,8 @@ class PPOConfig:
     overlap: bool = False
     # Adam with the fused (single-kernel) step.
     fused_adam: bool = True
-    # bf16 autocast of the PPO update's forward passes (rsl-rl's use_mixed_precision): pays off only on
+    # bf16 autocast of the PPO update's forward passes (rsl-rl's use_mixed_precision) with the action-mean and
+    # value heads kept in float32 (rpgkit.train.precision); pays off only on
     # CPUs with AMX / AVX512-BF16 (benchmarks/train_throughput.py measures it).
     mixed_precision: bool = False
 

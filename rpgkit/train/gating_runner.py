@@ -46,6 +46,7 @@ from rpgkit.run_paths import resolve_stored, stored_path
 from rpgkit.train.config import GatingConfig
 from rpgkit.train.gate_env import GateEnv
 from rpgkit.train.overlap import start_distribution
+from rpgkit.train.precision import keep_head_float32
 from rpgkit.train.rewards import GATING_REWARD_WEIGHTS
 from rpgkit.train.run_log import RunLog
 
@@ -181,6 +182,8 @@ class GatingRunner:
         actor = GateModel(obs, policy.obs_dim, self.M, pc.actor_hidden_dims, pc.activation, pc.init_noise_std)
         critic = MLPModel(obs, {"critic": ["critic"]}, "critic", 1, hidden_dims=list(pc.critic_hidden_dims),
                           activation=pc.activation, obs_normalization=pc.obs_normalization)
+        if pc.mixed_precision:  # bf16 hidden layers, float32 gate logits and value (precision.py)
+            keep_head_float32(actor), keep_head_float32(critic)
         self.alg = GatePPO(
             actor, critic, cfg.smooth_coef, pc.fused_adam,
             num_learning_epochs=pc.num_learning_epochs, num_mini_batches=pc.num_mini_batches,
@@ -228,6 +231,9 @@ class GatingRunner:
         """One rollout of ``ppo.num_steps_per_env`` steps into ``storage`` (returns and advantages included)."""
         cfg, genv, env = self.cfg, self.gate_env, self.env
         T, N, M = cfg.ppo.num_steps_per_env, env.num_envs, self.M
+        # With overlap the rollout collected during a learn() call's last update is never learnt from;
+        # the next learn() call (the throughput benchmark's timed one, a caller's second call) reuses it.
+        storage.clear()
         col = _Collector(actor, critic, storage, cfg.ppo.gamma, cfg.ppo.lam)
         t0 = time.perf_counter()
         obs = genv.get_observations()

@@ -38,6 +38,7 @@ from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.distributed import DistContext
 from rpgkit.train.overlap import start_distribution
+from rpgkit.train.precision import keep_head_float32
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
 from rpgkit.train.snapshot import load_snapshot, save_snapshot, saved_on_interrupt
@@ -91,6 +92,8 @@ class MultiExpertRunner:
                     activation=pc.activation,
                     obs_normalization=pc.obs_normalization,
                 )
+            if pc.mixed_precision:  # bf16 hidden layers, float32 action mean and value (precision.py)
+                keep_head_float32(actor), keep_head_float32(critic)
             self.algs.append(
                 PPO(
                     actor,

@@ -1,0 +1,22 @@
+# Ablation D (docs/training.md, "PPO for few worlds"): as bf16_off.yaml with 192 steps per world per update
+# (12,288 samples per update): the same env steps in half the updates.
+num_envs: 64
+torch_threads: 1
+save_interval: 50
+init_from: runs/rpg
+env:
+  num_threads: 1
+  termination: relative
+  reset_joint_noise: 0.05
+  reset_root_vel_noise: 0.1
+  penalty_scale_start: 0.5
+sampling:
+  mode: adaptive
+ppo:
+  actor_hidden_dims: [256, 128, 64]
+  critic_hidden_dims: [256, 128, 64]
+  init_noise_std: 0.3
+  learning_rate: 1.0e-4
+  num_steps_per_env: 192
+  overlap: true
+  mixed_precision: false
