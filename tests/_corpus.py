@@ -208,6 +208,8 @@ def build_corpus(root: Path, marker: Path) -> list[Case]:
         "--device", "config", o / "dev")
     add("option/device_bogus", ["train", "experts", "--motions", m_in, "--out", o / "dev", "--device", "gpu"],
         "--device", "config", o / "dev")
+    add("option/config_on_resume", ["train", "experts", "--motions", m_in, "--out", o / "res", "--resume", "--config",
+                                    sim_fast], "--config", "config", o / "res")
     add("option/iterations_negative", ["train", "experts", "--motions", m_in, "--out", o / "it", "--iterations", -3],
         "--iterations", "garbage", o / "it")
     add("option/render_fps", ["motion", "render", m_in, "-o", o / "f.mp4", "--fps", -5], "--fps", "traceback",

@@ -81,6 +81,24 @@ def test_relative_termination_checks_anchor_height_orientation_and_end_effectors
     env.close()
 
 
+def test_point_distance_limit_catches_sideways_drift_of_the_checked_points():
+    env = _env(termination="relative", push=False, point_dist_limit=0.4)
+    ref = env._ref
+    s = env.robot_state()
+    pos = ref.body_pos.clone()
+    pos[0, env.ee_ids[0], :2] += torch.tensor([0.3, 0.3])  # a foot 0.42 m off sideways, its height exact
+    pos[1, env.anchor_id, 0] += 0.35  # the torso 0.35 m off: inside the limit
+    pos[2, env.ee_ids[3], 1] -= 0.45  # right hand 0.45 m off sideways
+    other = [i for i in range(pos.shape[1]) if i not in env.check_ids.tolist()][0]
+    pos[3, other, 0] += 1.0  # a point the rule does not check (the evaluator's points only)
+    s = dataclasses.replace(s, body_pos=pos, body_quat=ref.body_quat.clone())
+    out = env._terminations(s)
+    assert out[:4].tolist() == [True, False, True, False] and not out[4:].any()
+    env.close()
+    with pytest.raises(RpgkitError, match=r"env.point_dist_limit: must be > 0"):
+        _env(termination="relative", point_dist_limit=0.0)
+
+
 def test_relative_termination_names_are_checked():
     with pytest.raises(RpgkitError, match=r"unknown tracked point 'left_wrist'"):
         _env(termination="relative", end_effectors=("left_wrist",))

@@ -49,8 +49,12 @@ def check_convert_args(src, dst) -> None:
     check_outputs([src], {"DST": dst})
 
 
-def check_train_args(out, num_envs, iterations, device, inputs=(), sim=None, gpus=1) -> None:
+def check_train_args(out, num_envs, iterations, device, inputs=(), sim=None, gpus=1, resume=False,
+                     config=None) -> None:
     out = Path(out)
+    if resume and config is not None:  # resuming reads the run's own config.yaml; a silently ignored file misleads
+        raise RpgkitError(f"--config {config}: cannot change a run on --resume (it continues with "
+                          f"{out / 'config.yaml'}); to change the recipe start a new run with `init_from: {out}`")
     if out.exists() and not out.is_dir():
         raise RpgkitError(f"--out {out}: is an existing file, expected a run folder")
     for src in inputs:

@@ -43,7 +43,8 @@ def register(app: typer.Typer) -> None:
             from rpgkit.train.distributed import launch
             from rpgkit.train.runner import train_experts
 
-            check_train_args(out, num_envs, iterations, device, [motions, config], sim=sim, gpus=gpus)
+            check_train_args(out, num_envs, iterations, device, [motions, config], sim=sim, gpus=gpus, resume=resume,
+                             config=config)
             if gpus > 1 and "WORLD_SIZE" not in os.environ:  # this process launches the ranks (each reruns us)
                 raise typer.Exit(launch(gpus, sys.argv[1:]))
             cfg = TrainConfig.from_yaml(config) if config is not None else TrainConfig()
@@ -82,7 +83,7 @@ def register(app: typer.Typer) -> None:
         with user_errors():
             from rpgkit.train.gating_runner import GatingConfig, train_gating
 
-            check_train_args(out, num_envs, iterations, None, [experts, motions, config])
+            check_train_args(out, num_envs, iterations, None, [experts, motions, config], resume=resume, config=config)
             cfg = GatingConfig.from_yaml(config) if config is not None else GatingConfig()
             changes = {k: v for k, v in dict(num_envs=num_envs, iterations=iterations, seed=seed).items()
                        if v is not None}

@@ -68,7 +68,10 @@ class EnvConfig:
         termination: ``curriculum`` (tilt, root height and the body-distance curriculum above) or
             ``relative`` (BeyondMimic-style, against the reference: the anchor body's height error over
             ``anchor_height_limit`` [m], its gravity-direction error (z of the projected gravity) over
-            ``anchor_ori_limit``, or any end effector's height error over ``end_effector_height_limit`` [m]).
+            ``anchor_ori_limit``, or any end effector's height error over ``end_effector_height_limit`` [m]);
+            with ``point_dist_limit`` [m] also when the anchor or an end effector is that far from its
+            reference in 3D (the points and frame of the evaluator's success rule, which the height-only
+            checks leave open: a foot or hand may drift sideways without limit).
         anchor_body / end_effectors: tracked-point names those checks use.
         reset_joint_noise: uniform noise on the joint angles of a reset world [rad] (reset perturbation).
         reset_root_vel_noise: uniform noise on the root's linear velocity of a reset world [m/s].
@@ -103,6 +106,7 @@ class EnvConfig:
     anchor_height_limit: float = 0.25
     anchor_ori_limit: float = 0.8
     end_effector_height_limit: float = 0.25
+    point_dist_limit: float | None = None
     reset_joint_noise: float = 0.0
     reset_root_vel_noise: float = 0.0
 

@@ -112,6 +112,9 @@ class TrackingEnv(VecEnv):
                 raise RpgkitError(f"env: unknown tracked point {n!r}; valid points: {names}")
         self.anchor_id = names.index(ec.anchor_body)
         self.ee_ids = torch.tensor([names.index(n) for n in ec.end_effectors], device=dev)
+        self.check_ids = torch.tensor([self.anchor_id, *self.ee_ids.tolist()], device=dev)
+        if ec.point_dist_limit is not None and not ec.point_dist_limit > 0:
+            raise RpgkitError(f"env.point_dist_limit: must be > 0 [m] or null, got {ec.point_dist_limit}")
         self.sampler = StartSampler(motion_lib.lengths, cfg.sampling, truncate=self.dt, device=dev)
 
         # Per-world bookkeeping.
@@ -346,7 +349,12 @@ class TrackingEnv(VecEnv):
             g_err = projected_gravity(s.body_quat[:, a])[:, 2] - projected_gravity(ref.body_quat[:, a])[:, 2]
             ori = g_err.abs() > ec.anchor_ori_limit
             ee = (s.body_pos[:, self.ee_ids, 2] - ref.body_pos[:, self.ee_ids, 2]).abs().amax(-1)
-            return height | ori | (ee > ec.end_effector_height_limit) | bad
+            out = height | ori | (ee > ec.end_effector_height_limit) | bad
+            if ec.point_dist_limit is not None:  # 3D, anchor and end effectors (the evaluator's points)
+                pts = self.check_ids
+                far = torch.linalg.norm(s.body_pos[:, pts] - ref.body_pos[:, pts], dim=-1).amax(-1)
+                out = out | (far > ec.point_dist_limit)
+            return out
         tilt = torch.linalg.norm(projected_gravity(s.root_quat)[:, :2], dim=-1) > ec.tilt_limit
         height = (s.root_pos[:, 2] - ref.root_pos[:, 2]).abs() > ec.height_limit
         far = torch.linalg.norm(s.body_pos - ref.body_pos, dim=-1).amax(-1) > self.body_dist_limit
