@@ -9,9 +9,9 @@ from rpgkit.errors import RpgkitError
 from rpgkit.human import smpl
 from rpgkit.video import FitConfig, fit_track
 from rpgkit.video.camera import PinholeCamera
-from rpgkit.video.orientation import detect_flips, facing_yaw, mirror_frames
+from rpgkit.video.orientation import FlipConfig, detect_flips, facing_yaw, flip_search, mirror_frames
 from rpgkit.video.plausibility import check_identity
-from rpgkit.video.pose import Landmarks33
+from rpgkit.video.pose import LM, Landmarks33
 from rpgkit.video.subject import Box, Person, SubjectSpec, choose, presence_in
 from rpgkit.video.synthetic import aligned_joint_error, camera_looking_at, synthetic_track
 from rpgkit.video.tracker import crop_square
@@ -143,6 +143,48 @@ def test_mirror_flips_after_a_turn_are_found_and_repaired(rpgkit_data):
     err_fixed = aligned_joint_error(fit.clip.joints, joints).mean()
     assert fit.flipped.sum() == found.sum()
     assert err_plain > 2 * err_fixed and err_fixed < err_truth + 0.02
+
+
+def _yawed(world: np.ndarray, yaw: float) -> np.ndarray:
+    """Hip-centred camera-frame landmarks (33, 3) turned about the camera's vertical to ``facing_yaw`` = yaw."""
+    a = yaw - facing_yaw(world[None])[0]
+    c, s = np.cos(a), np.sin(a)
+    return world @ np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]]).T
+
+
+def test_a_swap_spread_over_frames_through_profile_is_found(rpgkit_data):
+    """What MediaPipe did on the rendered CR7 turn: the leg labels swap one frame before the torso's,
+    whose yaw slides back through profile (119, 93, 45, 26 deg while the body went 141 -> 155)."""
+    from dataclasses import replace
+
+    joints = _turning_joints(rpgkit_data)
+    R, eye = camera_looking_at(joints[0, 0], 4.5, 1.2)
+    pin = PinholeCamera.default_for(1280, 720, focal_px=1000.0)
+    truth = synthetic_track(joints, 30.0, pin, R, eye, (1280, 720), noise_px=1.0, noise_m=0.01)
+    yaw = facing_yaw(truth.world_xyz)
+    m = int(np.flatnonzero(np.cos(yaw) < -0.75)[0])  # followed well past profile, then mirrored
+    wrong = np.zeros(truth.num_frames, bool)
+    wrong[m:] = True
+    rep = mirror_frames(truth, wrong)
+    legs = [LM[f"{s}_{n}"] for s in ("left", "right") for n in ("knee", "ankle", "heel", "foot_index")]
+    upper = [k for k in range(33) if k not in legs]
+    img, wld = rep.image_xy.copy(), rep.world_xyz.copy()
+    img[m, upper] = truth.image_xy[m, upper]  # frame m: legs swapped, torso and arms not yet
+    wld[m, upper] = _yawed(truth.world_xyz[m], np.pi / 2)[upper]  # ... with the torso in profile
+    wld[m + 1, upper] = _yawed(wld[m + 1], facing_yaw(wld[m + 1][None])[0] + np.deg2rad(15.0))[upper]
+    rep = replace(rep, image_xy=img, world_xyz=wld)
+    assert abs(np.degrees(facing_yaw(rep.world_xyz)[m]) - 90.0) < 1.0
+    # frame by frame, staying and switching cost the same turn through profile, and the image cue is
+    # split over two frames: a search that must use every frame left the whole turn as reported
+    assert not detect_flips(rep, rep.detected, FlipConfig(max_skip=0)).any()
+    found, skipped = flip_search(rep, rep.detected)
+    assert np.flatnonzero(skipped).tolist() == [m] and (found == wrong)[np.arange(len(wrong)) != m].all()
+    cfg = FitConfig(height_m=1.7, focal_px=1000.0)
+    err_truth = aligned_joint_error(fit_track(truth, cfg).clip.joints, joints).mean()
+    err_fixed = aligned_joint_error(fit_track(rep, cfg).clip.joints, joints).mean()
+    err_plain = aligned_joint_error(fit_track(rep, replace(cfg, flips=FlipConfig(max_skip=0))).clip.joints,
+                                    joints).mean()
+    assert err_fixed < err_truth + 0.02 and err_plain > err_fixed + 0.1  # metres
 
 
 def test_no_flip_is_reported_on_a_clip_that_does_not_turn(rpgkit_data):

@@ -20,6 +20,13 @@ as reported or mirrored), from
   facing away (``cos(yaw) < 0``) is believed, and mirroring it costs ``away_weight * -cos(yaw)``;
 * a cost per change of state (``switch_cost``) and a tiny one per mirrored frame, so a track with no
   evidence is left as reported.
+
+The model does not always swap in one frame: on the rendered CR7 turn it swapped the leg labels one
+frame before the torso's, and on that frame the torso's yaw slid back through profile (119, 93, 45,
+26 deg while the body went 141 -> 155). Such a frame fits neither state, and in profile both states
+have the same yaw, so frame-to-frame continuity has nothing to go on. The search may therefore step
+over up to ``max_skip`` frames (``skip_cost`` each), comparing yaw and image limb order across the gap;
+a turn is charged per frame it spans, so stepping over frames of a steady turn saves nothing.
 """
 
 from __future__ import annotations
@@ -49,6 +56,8 @@ class FlipConfig:
     switch_cost: float = 2.0  # per change between reported and mirrored
     mirror_cost: float = 0.01  # per mirrored frame (a tie-breaker towards the model's answer)
     away_weight: float = 2.0  # per mirrored frame that the model reported facing away, times -cos(yaw)
+    max_skip: int = 2  # frames in a row the search may step over (swapped in part, mid-turn)
+    skip_cost: float = 1.0  # per frame stepped over
 
 
 def facing_yaw(world_xyz: np.ndarray) -> np.ndarray:
@@ -66,10 +75,11 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def _swap_evidence(image_xy: np.ndarray) -> np.ndarray:
+def _swap_evidence(image_xy: np.ndarray, lag: int = 1) -> np.ndarray:
     """(n,) how much better (in torso lengths) swapped labels explain frame i's image points from frame
-    i-1's than the labels as reported; positive: the model swapped left and right between them."""
-    prev, cur = image_xy[:-1], image_xy[1:]
+    i-lag's than the labels as reported; positive: the model swapped left and right between them.
+    The first ``lag`` entries are 0."""
+    prev, cur = image_xy[:-lag], image_xy[lag:]
     torso = np.linalg.norm(image_xy[:, list(_SHOULDERS)].mean(axis=1) - image_xy[:, list(_HIPS)].mean(axis=1), axis=-1)
     e = np.zeros(len(cur))
     for left, right in _PAIRS:
@@ -78,8 +88,8 @@ def _swap_evidence(image_xy: np.ndarray) -> np.ndarray:
         swap = np.linalg.norm(cur[:, left] - prev[:, right], axis=-1) + np.linalg.norm(cur[:, right] - prev[:, left],
                                                                                         axis=-1)
         e += (keep - swap) / 2.0
-    scale = np.maximum(np.minimum(torso[:-1], torso[1:]), 1e-6) * len(_PAIRS)
-    return np.concatenate([[0.0], np.nan_to_num(e / scale)])
+    scale = np.maximum(np.minimum(torso[:-lag], torso[lag:]), 1e-6) * len(_PAIRS)
+    return np.concatenate([np.zeros(lag), np.nan_to_num(e / scale)])
 
 
 def detect_flips(track: LandmarkTrack, use: np.ndarray, cfg: FlipConfig = FlipConfig()) -> np.ndarray:
@@ -87,33 +97,58 @@ def detect_flips(track: LandmarkTrack, use: np.ndarray, cfg: FlipConfig = FlipCo
 
     Only frames in ``use`` (detected, plausible) take part; the others are never flipped.
     """
+    return flip_search(track, use, cfg)[0]
+
+
+def flip_search(track: LandmarkTrack, use: np.ndarray, cfg: FlipConfig = FlipConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """``(flipped, skipped)``, both (T,) bool: the mirrored frames, and the frames the search stepped over
+    as swapped only in part (see module doc; a skipped frame gets the state nearer its neighbours' yaw)."""
     idx = np.flatnonzero(use)
     flipped = np.zeros(track.num_frames, bool)
-    if len(idx) < 2:
-        return flipped
+    skipped = np.zeros(track.num_frames, bool)
+    n = len(idx)
+    if n < 2:
+        return flipped, skipped
     yaw = facing_yaw(track.world_xyz[idx])
     yaws = np.stack([yaw, _wrap(np.pi - yaw)], axis=1)  # (n, 2) reported, mirrored
-    dt = np.diff(idx) / track.fps
-    swap = _swap_evidence(track.image_xy[idx])
-    n = len(idx)
+    frames = idx.astype(float)
+    lags = range(1, min(cfg.max_skip + 1, n - 1) + 1)
+    swap = {k: _swap_evidence(track.image_xy[idx], k) for k in lags}
     unary = np.stack([np.zeros(n), cfg.mirror_cost + cfg.away_weight * np.maximum(-np.cos(yaw), 0.0)], axis=1)
-    cost = unary[0].copy()
-    back = np.zeros((n, 2), np.int8)
+    cost = np.full((n, 2), np.inf)
+    cost[0] = unary[0]
+    back = np.zeros((n, 2, 2), np.int64)  # (previous kept frame, its state)
     for i in range(1, n):
-        # trans[a, b]: from state a at i-1 to state b at i
-        turn = _wrap(yaws[i][None, :] - yaws[i - 1][:, None]) / dt[i - 1]
-        trans = (turn / cfg.max_turn_rate) ** 2
-        e = cfg.image_weight * swap[i]
-        trans += np.array([[max(e, 0.0), max(-e, 0.0)], [max(-e, 0.0), max(e, 0.0)]])
-        trans += cfg.switch_cost * (1 - np.eye(2))
-        total = cost[:, None] + trans
-        back[i] = np.argmin(total, axis=0)
-        cost = total[back[i], [0, 1]] + unary[i]
-    state = int(np.argmin(cost))
-    for i in range(n - 1, -1, -1):
+        for k in lags:
+            j = i - k
+            if j < 0:
+                break
+            # trans[a, b]: from state a at j to state b at i; a turn is charged per frame it spans, so
+            # one step over a gap costs what the same steady turn costs frame by frame
+            steps = frames[i] - frames[j]
+            turn = _wrap(yaws[i][None, :] - yaws[j][:, None]) * track.fps
+            trans = (turn / cfg.max_turn_rate) ** 2 / steps
+            e = cfg.image_weight * swap[k][i]
+            trans += np.array([[max(e, 0.0), max(-e, 0.0)], [max(-e, 0.0), max(e, 0.0)]])
+            trans += cfg.switch_cost * (1 - np.eye(2)) + cfg.skip_cost * (k - 1)
+            total = cost[j][:, None] + trans
+            best = np.argmin(total, axis=0)
+            for b in range(2):
+                if total[best[b], b] + unary[i, b] < cost[i, b]:
+                    cost[i, b] = total[best[b], b] + unary[i, b]
+                    back[i, b] = (j, best[b])
+    i, state = n - 1, int(np.argmin(cost[n - 1]))
+    while True:
         flipped[idx[i]] = bool(state)
-        state = int(back[i, state])
-    return flipped
+        if i == 0:
+            break
+        j, prev = back[i, state]
+        for m in range(j + 1, i):  # stepped over: the state whose yaw lies nearer the two neighbours'
+            d = [abs(_wrap(yaws[m, s] - yaws[i, state])) + abs(_wrap(yaws[m, s] - yaws[j, prev])) for s in (0, 1)]
+            flipped[idx[m]] = bool(np.argmin(d))
+            skipped[idx[m]] = True
+        i, state = int(j), int(prev)
+    return flipped, skipped
 
 
 def mirror_frames(track: LandmarkTrack, flipped: np.ndarray) -> LandmarkTrack:
