@@ -9,7 +9,15 @@ from rpgkit.errors import RpgkitError
 from rpgkit.human import smpl
 from rpgkit.video import FitConfig, fit_track
 from rpgkit.video.camera import PinholeCamera
-from rpgkit.video.orientation import FlipConfig, detect_flips, facing_yaw, flip_search, mirror_frames
+from rpgkit.video.orientation import (
+    MIRROR_LANDMARKS,
+    FlipConfig,
+    body_up,
+    detect_flips,
+    facing_yaw,
+    flip_search,
+    mirror_frames,
+)
 from rpgkit.video.plausibility import check_identity
 from rpgkit.video.pose import LM, Landmarks33
 from rpgkit.video.subject import Box, Person, SubjectSpec, choose, presence_in
@@ -184,7 +192,31 @@ def test_a_swap_spread_over_frames_through_profile_is_found(rpgkit_data):
     err_fixed = aligned_joint_error(fit_track(rep, cfg).clip.joints, joints).mean()
     err_plain = aligned_joint_error(fit_track(rep, replace(cfg, flips=FlipConfig(max_skip=0))).clip.joints,
                                     joints).mean()
-    assert err_fixed < err_truth + 0.02 and err_plain > err_fixed + 0.1  # metres
+    assert err_fixed < err_truth + 0.02 and err_plain > 3 * err_fixed  # metres
+
+
+def test_a_mirror_keeps_the_body_upright_under_a_camera_looking_down(rpgkit_data):
+    """The repair reflects depth through the body's vertical plane, not the image plane: seen from 2.5 m
+    up (about 20 deg down), reflecting the depth would tilt a standing body by twice that."""
+    joints = _turning_joints(rpgkit_data)[:30]  # before the turn: standing, kicking
+    R, eye = camera_looking_at(joints[0, 0], 4.5, 2.5)
+    tr = synthetic_track(joints, 30.0, PinholeCamera.default_for(1280, 720), R, eye, (1280, 720))
+    flipped = np.arange(30) >= 15
+    up = body_up(tr.world_xyz, ~flipped)
+    pitch = np.degrees(np.arcsin(-up[2]))  # the up axis leans towards the camera by about the pitch
+    assert 15.0 < pitch < 25.0
+    mirrored = mirror_frames(tr, flipped)
+
+    def tilt(a, b):
+        return np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+
+    assert tilt(body_up(mirrored.world_xyz, flipped), up) < 1.0
+    depth_only = tr.world_xyz[flipped][:, MIRROR_LANDMARKS] * np.array([1.0, 1.0, -1.0])
+    assert tilt(body_up(depth_only, np.ones(15, bool)), up) > 1.8 * pitch  # what the image-plane mirror did
+    yaw, yaw_m = facing_yaw(tr.world_xyz[flipped]), facing_yaw(mirrored.world_xyz[flipped])
+    assert np.abs(np.angle(np.exp(1j * (yaw_m - (np.pi - yaw))))).max() < np.deg2rad(5.0)  # facing mirrored
+    np.testing.assert_allclose(mirror_frames(mirrored, flipped, up).world_xyz, tr.world_xyz, atol=1e-12)
+    np.testing.assert_array_equal(mirrored.image_xy[flipped], tr.image_xy[flipped][:, MIRROR_LANDMARKS])
 
 
 def test_no_flip_is_reported_on_a_clip_that_does_not_turn(rpgkit_data):

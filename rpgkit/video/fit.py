@@ -38,7 +38,7 @@ from rpgkit.video.grounding import (
 )
 from rpgkit.video.ik import IKResult, solve_ik
 from rpgkit.video.landmarks import smpl_confidence, smpl_joints_from_landmarks
-from rpgkit.video.orientation import FlipConfig, detect_flips, mirror_frames
+from rpgkit.video.orientation import FlipConfig, body_up, detect_flips, mirror_frames
 from rpgkit.video.plausibility import IdentityCheck, check_identity, landmark_stature
 from rpgkit.video.pose import LandmarkTrack
 from rpgkit.video.reader import VideoError
@@ -169,7 +169,7 @@ def fit_track(track: LandmarkTrack, cfg: FitConfig = FitConfig(), source: str = 
     if not identity.kept.any():
         raise VideoError(source or "<landmarks>", "no frame of the track moves plausibly enough to fit")
     flipped = detect_flips(track, identity.kept, cfg.flips) if cfg.repair_flips else np.zeros(track.num_frames, bool)
-    track = mirror_frames(track, flipped)
+    track = mirror_frames(track, flipped, body_up(track.world_xyz, identity.kept & ~flipped))
     reported = track
     track = replace(track, detected=identity.kept)
     vis = np.where(track.detected[:, None], track.visibility, 0.0)

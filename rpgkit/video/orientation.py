@@ -4,8 +4,9 @@ A monocular pose model cannot always tell a person seen from the front from the 
 the back: both project to the same image. MediaPipe Pose leans towards a figure that faces the camera,
 so when someone turns away it often swaps left and right part-way through the turn and reports their
 mirror image, i.e. the true body reflected through the image plane (depth reversed) with the left and
-right labels exchanged. The image points are unchanged by that error, so it is repaired exactly by
-swapping the labels back (image, world landmarks and visibility) and reversing the hip-centred depth.
+right labels exchanged. The image points are unchanged by that error, so it is repaired by swapping
+the labels back (image, world landmarks and visibility) and reflecting the hip-centred depth (through
+the body's vertical plane across the image, see :func:`mirror_frames`).
 
 Which frames are flipped is decided for the whole track at once (Viterbi over two states per frame,
 as reported or mirrored), from
@@ -45,6 +46,7 @@ MIRROR_LANDMARKS = np.array([
 _PAIRS = [(LM[f"left_{n}"], LM[f"right_{n}"]) for n in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")]
 _SHOULDERS = (LM["left_shoulder"], LM["right_shoulder"])
 _HIPS = (LM["left_hip"], LM["right_hip"])
+_ANKLES = (LM["left_ankle"], LM["right_ankle"])
 
 
 @dataclass(frozen=True)
@@ -151,14 +153,38 @@ def flip_search(track: LandmarkTrack, use: np.ndarray, cfg: FlipConfig = FlipCon
     return flipped, skipped
 
 
-def mirror_frames(track: LandmarkTrack, flipped: np.ndarray) -> LandmarkTrack:
-    """The track with the flipped frames repaired: left/right labels swapped, hip-centred depth reversed."""
+def body_up(world_xyz: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """(3,) unit mean ankle-centre -> shoulder-centre direction over ``frames`` of camera-frame landmarks
+    (the camera's -y when there are none): the body's up as the pose model sees it."""
+    w = world_xyz[frames]
+    u = (w[:, list(_SHOULDERS)].mean(axis=1) - w[:, list(_ANKLES)].mean(axis=1)).reshape(-1, 3)
+    u = u[np.isfinite(u).all(axis=1)]
+    u = u.mean(axis=0) if len(u) else np.zeros(3)
+    n = np.linalg.norm(u)
+    return u / n if n > 1e-9 else np.array([0.0, -1.0, 0.0])
+
+
+def mirror_frames(track: LandmarkTrack, flipped: np.ndarray, up: np.ndarray | None = None) -> LandmarkTrack:
+    """The track with the flipped frames repaired: left/right labels swapped and the hip-centred depth
+    reflected through the plane of the image's x axis and the body's ``up`` (default: :func:`body_up`
+    of the detected frames that are not flipped).
+
+    That plane, not the image plane, because the model keeps the body's lean towards the camera when it
+    mirrors it: on the CR7 turn (camera 8 deg above, looking down) the flipped frames leaned 16.6 deg
+    towards the camera in MediaPipe's output, the truth 8.2; reflecting the depth gave -16.6, reflecting
+    through the body's up 12.7. With the camera level and the body upright (up = -y) both are the same.
+    """
     from dataclasses import replace
 
     if not flipped.any():
         return track
+    if up is None:
+        up = body_up(track.world_xyz, track.detected & ~flipped)
+    n = np.cross([1.0, 0.0, 0.0], up)
+    n = n / max(np.linalg.norm(n), 1e-9)
     img, wld, vis = track.image_xy.copy(), track.world_xyz.copy(), track.visibility.copy()
     img[flipped] = img[flipped][:, MIRROR_LANDMARKS]
-    wld[flipped] = wld[flipped][:, MIRROR_LANDMARKS] * np.array([1.0, 1.0, -1.0])
+    w = wld[flipped][:, MIRROR_LANDMARKS]
+    wld[flipped] = w - 2.0 * (w @ n)[..., None] * n
     vis[flipped] = vis[flipped][:, MIRROR_LANDMARKS]
     return replace(track, image_xy=img, world_xyz=wld, visibility=vis)
