@@ -204,4 +204,5 @@ def main(frames: int = 150, repeats: int = 3, only: tuple[str, ...] = ()) -> dic
 
 if __name__ == "__main__":
     # python benchmarks/video_speed.py [frames] [repeats] [input ...]   (inputs: 720p 1080p 1768x994 portrait_60fps)
-    main(*(int(a) for a in sys.argv[1:3]), tuple(sys.argv[3:]))
+    nums = [int(a) for a in sys.argv[1:3]]
+    main(*nums, only=tuple(sys.argv[3:]))
