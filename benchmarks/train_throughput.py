@@ -47,6 +47,10 @@ CONFIGS: dict[str, tuple[dict, int]] = {
     "overlap, physics 2 threads": (dict(fused_adam=True, overlap=True), 2),
     # the runs/rpg phase-3 batch (docs/training.md): 96 control steps per world per update
     "overlap, 96 steps per world": (dict(fused_adam=True, overlap=True, num_steps_per_env=96), 1),
+    # both speed-ups together (bf16 keeps the heads in float32: rpgkit.train.precision)
+    "overlap + bf16, physics 1 thread": (dict(fused_adam=True, overlap=True, mixed_precision=True), 1),
+    "overlap + bf16, 96 steps per world": (
+        dict(fused_adam=True, overlap=True, mixed_precision=True, num_steps_per_env=96), 1),
 }
 
 # name -> GatingConfig.ppo overrides (the gate's rsl-rl PPO; fused Adam is its default)
@@ -221,6 +225,10 @@ def main() -> int:
     if base:
         for r in results:
             r["speedup_vs_before"] = r["env_steps_per_s"] / base["env_steps_per_s"]
+    if picks and Path(args.out).is_file():  # a partial run updates its entries, keeps the others
+        old = json.loads(Path(args.out).read_text()).get("results", [])
+        mine = {r["name"] for r in results}
+        results = [r for r in old if r["name"] not in mine] + results
     out = {
         "worlds": args.worlds,
         "networks": list(PAPER_NETS),
