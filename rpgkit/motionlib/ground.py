@@ -22,11 +22,18 @@ from rpgkit.robot import g1
 STANDING_ANKLE_HEIGHT = 0.039
 
 
+def ground_level(feet_z: np.ndarray, percentile: float = 25.0) -> float:
+    """Height [m] of the clip's floor as its ankles see it: a low percentile of the lower ankle per frame.
+
+    ``feet_z`` is (T, 2), the two ankle-roll link heights.
+    """
+    return float(np.percentile(feet_z.min(axis=1), percentile))
+
+
 def ground_offset(m: RobotMotion, percentile: float = 25.0) -> float:
     """Vertical shift [m] that puts the clip's supporting foot on the floor."""
     feet = [list(m.body_names).index(n) for n in g1.FEET_BODY_NAMES]
-    support = m.body_pos_w[:, feet, 2].min(axis=1)
-    return STANDING_ANKLE_HEIGHT - float(np.percentile(support, percentile))
+    return STANDING_ANKLE_HEIGHT - ground_level(m.body_pos_w[:, feet, 2], percentile)
 
 
 def grounded(m: RobotMotion) -> RobotMotion:

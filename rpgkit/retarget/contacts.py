@@ -10,27 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from rpgkit.motionlib.feet import clean_mask, runs
 from rpgkit.retarget.correspondence import KEYPOINT_NAMES, G1Proportions
 
-
-def runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) index ranges where a boolean (T,) mask is True."""
-    m = np.concatenate([[False], mask.astype(bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
-
-
-def clean_mask(mask: np.ndarray, min_frames: int) -> np.ndarray:
-    """Fill False gaps and drop True runs shorter than ``min_frames`` (gaps first; edges kept)."""
-    out = mask.astype(bool).copy()
-    T = out.size
-    for a, b in runs(~out):
-        if 0 < a and b < T and b - a < min_frames:
-            out[a:b] = True
-    for a, b in runs(out):
-        if b - a < min_frames:
-            out[a:b] = False
-    return out
+__all__ = ["clean_mask", "detect_contacts", "foot_rest_pitch", "pin_stance_feet", "runs"]
 
 
 def detect_contacts(joints: dict[str, np.ndarray], fps: float, height: float = 0.05, speed: float = 0.45,
