@@ -1,4 +1,4 @@
-"""``rpgkit motion info | convert | render``."""
+"""``rpgkit motion info | convert | cut | clean | lib | render``."""
 
 from __future__ import annotations
 
@@ -126,6 +126,40 @@ def register(app: typer.Typer) -> None:
                 m = replace(m, skill=skill)
             out = export_motion(m, dst)
         Console().print(f"wrote {out} ({m.num_frames} frames, {m.duration:.2f} s at {m.fps:g} fps, skill {m.skill!r})")
+
+    @motion_app.command("clean")
+    def clean(
+        src: Path = typer.Argument(..., help="Input motion (any importer)."),
+        out: Path = typer.Option(..., "-o", "--out", help="Output .npz (rpgkit schema)."),
+        report: Path = typer.Option(None, help="Write the cleaning report here (.json)."),
+        clip: str = typer.Option(None, help="Clip index or key in a multi-clip .pkl."),
+    ) -> None:
+        """Remove foot skating: pin stance feet, re-shape swings, re-solve the leg joints only."""
+        import json
+
+        with user_errors():
+            from rpgkit.atomic import write_atomic
+            from rpgkit.errors import RpgkitError
+            from rpgkit.motionlib import export_motion
+            from rpgkit.motionlib.feet import clean_feet
+
+            if out.resolve() == src.resolve():
+                raise RpgkitError(f"{out}: the output would overwrite the input; choose another path")
+            if out.suffix.lower() != ".npz":
+                raise RpgkitError(f"{out}: motion clean writes an rpgkit .npz; give the output a .npz name")
+            if report is not None and report.suffix.lower() != ".json":
+                raise RpgkitError(f"{report}: --report writes JSON; give it a .json name")
+            m = _pick(src, clip)
+            if m.body_pos_w is None:
+                m = m.with_bodies()
+            cleaned, rep = clean_feet(m)
+            path = export_motion(cleaned, out)
+            if report is not None:
+                text = json.dumps({"input": str(src), **rep}, indent=1).encode()
+                write_atomic(report, lambda f: f.write(text), suffix=".json")
+        skate = ", ".join(f"{side} {v['skate_contact_m']['before']:.2f} -> {v['skate_contact_m']['after']:.3f} m"
+                          for side, v in rep["feet"].items())
+        Console().print(f"wrote {path}: foot travel while in contact {skate}")
 
     @motion_app.command("lib")
     def lib(

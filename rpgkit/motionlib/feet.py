@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
+from scipy.optimize import lsq_linear
 
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib.ground import ground_level
@@ -24,6 +25,10 @@ from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 
 FEET_MODES = ("raw", "clean")
 SIDES = ("left", "right")
+# IK error weights (x, y, z, rotation): pass 1 holds the stance foot's xy and lets height and flatness
+# give way; in pass 2 a swing foot's orientation gives way to its path.
+STANCE_FIRST = np.tile([1.0, 1.0, 0.01, 0.01, 0.01, 0.01], (2, 1))
+SWING_WEIGHTS = np.array([1.0, 1.0, 1.0, 0.02, 0.02, 0.02])
 LEG_JOINTS = tuple(
     tuple(f"{s}_{j}_joint" for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"))
     for s in SIDES
@@ -54,8 +59,9 @@ def clean_mask(mask: np.ndarray, min_frames: int) -> np.ndarray:
 class FootCleanConfig:
     """Contact detection, swing shape and leg IK settings (metres, seconds, radians)."""
 
-    height: float = 0.04  # contact: ankle at most this far above the clip's ground level
-    speed: float = 0.45  # contact: horizontal ankle speed below this [m/s]
+    height: float = 0.03  # contact: ankle at most this far above the clip's ground level
+    speed: float = 0.45  # contact: horizontal ankle speed below this [m/s] ...
+    rise: float = 0.15  # ... and vertical speed below this [m/s] (a foot lifting off is not standing)
     min_contact_s: float = 0.1  # shorter contact runs (and gaps) are dropped (filled)
     drift: float = 0.06  # a contact run whose foot drifts farther than this [m] (or turns more than
     drift_yaw: float = 0.35  # this [rad]) from where it landed is split by a step ...
@@ -69,7 +75,7 @@ class FootCleanConfig:
     ik_tol_rot: float = 1e-4  # [rad]
 
     def __post_init__(self) -> None:
-        for name in ("height", "speed", "min_contact_s", "drift", "drift_yaw", "step_s", "lift_min", "lift_max",
+        for name in ("height", "speed", "rise", "min_contact_s", "drift", "drift_yaw", "step_s", "lift_min", "lift_max",
                      "ik_damping", "ik_tol_pos",
                      "ik_tol_rot"):
             if not getattr(self, name) > 0:
@@ -158,15 +164,16 @@ class _Legs:
         return pos, rot
 
     def solve(self, root_pos, root_quat, q0, tgt_p, tgt_R, cfg: FootCleanConfig,
-              soft: float = 1.0) -> tuple[np.ndarray, float, float]:
-        """Leg angles of one frame reaching the foot targets; returns (q, position error m, angle error rad).
+              weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Leg angles of one frame reaching the foot targets; returns q and each foot's errors (m, rad).
 
-        ``soft`` < 1 weighs height and orientation down against the ankle's xy, so that where the limits
-        forbid reaching everything, the foot still stays put on the floor plan."""
+        ``weights`` (2, 6): per foot, the weight of the x, y, z and rotation errors; low weights let
+        those errors give way first where the joint limits forbid reaching everything.
+        """
         m, d = self.model, self.data
         q = q0.copy()
         lam2 = cfg.ik_damping**2
-        w = np.array([1.0, 1.0, soft, soft, soft, soft])
+        W = np.ones((2, 6)) if weights is None else weights
         for it in range(cfg.ik_iters + 1):
             self.set(root_pos, root_quat, q)
             errs = []
@@ -175,40 +182,39 @@ class _Legs:
                 ep = tgt_p[i] - d.xpos[b]
                 er = _log(tgt_R[i] @ d.xmat[b].reshape(3, 3).T)
                 errs.append((ep, er))
-            ep_max = max(np.linalg.norm(e[0]) for e in errs)
-            er_max = max(np.linalg.norm(e[1]) for e in errs)
-            if (ep_max < cfg.ik_tol_pos and er_max < cfg.ik_tol_rot) or it == cfg.ik_iters:
+            ep = np.array([np.linalg.norm(e[0]) for e in errs])
+            er = np.array([np.linalg.norm(e[1]) for e in errs])
+            if (ep.max() < cfg.ik_tol_pos and er.max() < cfg.ik_tol_rot) or it == cfg.ik_iters:
                 break
             mujoco.mj_comPos(m, d)  # mj_jac reads cdof/subtree_com
             for i in range(2):
                 cols = self.dof_adr[self.leg[i]]
                 mujoco.mj_jacBody(m, d, self._jp, self._jr, self.foot_body[i])
-                J = w[:, None] * np.vstack([self._jp[:, cols], self._jr[:, cols]])
-                e = w * np.concatenate(errs[i])
+                J = W[i, :, None] * np.vstack([self._jp[:, cols], self._jr[:, cols]])
+                e = W[i] * np.concatenate(errs[i])
                 li = self.leg[i]
-                free = np.ones(6, dtype=bool)
-                for _ in range(3):  # joints at a limit that the step pushes further out leave the solve
-                    Jf = J * free
-                    dq = Jf.T @ np.linalg.solve(Jf @ Jf.T + lam2 * np.eye(6), e)
-                    out = ((q[li] <= self.lower[li]) & (dq < 0)) | ((q[li] >= self.upper[li]) & (dq > 0))
-                    if not (out & free).any():
-                        break
-                    free &= ~out
+                # Damped Gauss-Newton step with the joint limits as bounds (a clipped step stalls on a limit).
+                A = np.vstack([J, np.sqrt(lam2) * np.eye(6)])
+                rhs = np.concatenate([e, np.zeros(6)])
+                lo, up = self.lower[li] - q[li], self.upper[li] - q[li]
+                dq = lsq_linear(A, rhs, bounds=(np.minimum(lo, 0), np.maximum(up, 0)), method="bvls").x
                 dq *= min(1.0, 0.3 / max(np.abs(dq).max(), 1e-12))  # small steps: no flips to a far branch
                 q[li] = np.clip(q[li] + dq, self.lower[li], self.upper[li])
-        return q, float(ep_max), float(er_max)
+        return q, ep, er
 
 
 # -- targets -----------------------------------------------------------------------------------
 
 def detect_foot_contacts(pos: np.ndarray, fps: float, ground: float, cfg: FootCleanConfig) -> np.ndarray:
-    """(T, 2) booleans: ankle within ``cfg.height`` of ``ground`` and horizontally slower than ``cfg.speed``."""
+    """(T, 2) booleans: ankle within ``cfg.height`` of ``ground``, slower than ``cfg.speed`` (horizontal) and
+    ``cfg.rise`` (vertical)."""
     min_frames = max(2, int(round(cfg.min_contact_s * fps)))
     out = []
     for i in range(2):
         low = pos[:, i, 2] - ground < cfg.height
-        v = np.linalg.norm(np.gradient(pos[:, i, :2], axis=0), axis=1) * fps
-        out.append(clean_mask(low & (v < cfg.speed), min_frames))
+        v = np.gradient(pos[:, i], axis=0) * fps
+        slow = (np.linalg.norm(v[:, :2], axis=1) < cfg.speed) & (np.abs(v[:, 2]) < cfg.rise)
+        out.append(clean_mask(low & slow, min_frames))
     return np.stack(out, axis=1)
 
 
@@ -276,8 +282,9 @@ def foot_targets(pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, ground: 
             lift = np.clip(cfg.lift_per_m * np.linalg.norm(p2[:2] - p1[:2]), cfg.lift_min, cfg.lift_max)
             bump = 16 * u**2 * (1 - u) ** 2
             # The clip's own lift over the floor, faded to the pinned ends (mid-swing: never below the clip).
-            own = dev[:, 2] + (chord_o[:, 2] - ground) * bump
-            tp[t, i, 2] = ground + np.maximum(lift * bump, own)
+            base = p1[2] + (p2[2] - p1[2]) * s[:, 0]  # the pinned heights at lift-off and touch-down
+            own = dev[:, 2] + (chord_o[:, 2] - base) * bump
+            tp[t, i, 2] = base + np.maximum(lift * bump, own)
             C1, C2 = R1 @ rot[lo, i].T, R2 @ rot[td, i].T
             w = _log(C1.T @ C2)
             for k, tk in enumerate(t):
@@ -351,7 +358,9 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
     q_start = q_in.copy()
     reach_p, reach_R = pos.copy(), rot.copy()
     for t in stance:
-        q_start[t], _, _ = legs.solve(m.root_pos[t], m.root_quat[t], q_in[t], tp[t], tR[t], cfg, soft=0.05)
+        q1, _, _ = legs.solve(m.root_pos[t], m.root_quat[t], q_in[t], tp[t], tR[t], cfg, STANCE_FIRST)
+        for i in np.flatnonzero(contact[t]):  # a swing leg starts pass 2 from the clip's angles
+            q_start[t, legs.leg[i]] = q1[legs.leg[i]]
         legs.set(m.root_pos[t], m.root_quat[t], q_start[t])
         reach_p[t] = legs.data.xpos[legs.foot_body]
         reach_R[t] = legs.data.xmat[legs.foot_body].reshape(2, 3, 3)
@@ -359,13 +368,15 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
     tp, tR = foot_targets(pos, rot, contact, ground, cfg, stance_rot=reach_R, stance_z=reach_p[:, :, 2])
 
     q = q_in.copy()
-    res_p = np.zeros(m.num_frames)
-    res_r = np.zeros(m.num_frames)
+    res_p = np.zeros((m.num_frames, 2))
+    res_r = np.zeros((m.num_frames, 2))
     for t in range(m.num_frames):
-        q[t], res_p[t], res_r[t] = legs.solve(m.root_pos[t], m.root_quat[t], q_start[t], tp[t], tR[t], cfg)
-        if t and (res_p[t] > 1e-3 or res_r[t] > 1e-2):  # stuck on a limit: retry from the previous frame
-            alt = legs.solve(m.root_pos[t], m.root_quat[t], q[t - 1], tp[t], tR[t], cfg)
-            if alt[1] + 0.1 * alt[2] < res_p[t] + 0.1 * res_r[t]:
+        # a swing foot's orientation gives way to its path where the limits forbid both
+        w = np.where(contact[t][:, None], 1.0, SWING_WEIGHTS)
+        q[t], res_p[t], res_r[t] = legs.solve(m.root_pos[t], m.root_quat[t], q_start[t], tp[t], tR[t], cfg, w)
+        if t and (res_p[t].max() > 1e-3 or res_r[t].max() > 1e-2):  # stuck on a limit: retry from the last frame
+            alt = legs.solve(m.root_pos[t], m.root_quat[t], q[t - 1], tp[t], tR[t], cfg, w)
+            if (alt[1] + 0.1 * alt[2]).sum() < (res_p[t] + 0.1 * res_r[t]).sum():
                 q[t], res_p[t], res_r[t] = alt
 
     joint_pos = m.joint_pos.copy()  # non-leg columns stay the input's bits
@@ -402,7 +413,11 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
             }
             for i, side in enumerate(SIDES)
         },
-        "ik_residual": {"pos_mm": float(res_p.max() * 1e3), "rot_deg": float(np.degrees(res_r.max()))},
+        # worst IK miss against the final targets, over all feet and frames, feet in contact, feet in swing
+        "ik_residual": {
+            k: {"pos_mm": _max(res_p[sel] * 1e3), "rot_deg": _max(np.degrees(res_r[sel]))}
+            for k, sel in (("all", np.ones_like(contact)), ("contact", contact), ("swing", ~contact))
+        },
         "leg_change_rad": float(np.abs(q - q_in).max()),
         "peak_joint_speed": {"before": _peak_speed(q_in, m.fps, names), "after": _peak_speed(q, m.fps, names)},
     }

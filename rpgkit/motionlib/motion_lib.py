@@ -370,9 +370,14 @@ def _collect(source, robot: str) -> list[RobotMotion]:
 
 
 def _read_manifest(path: Path) -> list[RobotMotion]:
-    """``motions: [{file: ..., skill: ...}]`` (or plain file strings), paths relative to the manifest."""
+    """``motions: [{file: ..., skill: ...}]`` (or plain file strings), paths relative to the manifest.
+
+    An entry's ``feet: clean`` removes foot skating at load (:func:`rpgkit.motionlib.feet.clean_feet`);
+    ``feet: raw`` (the default) keeps the clip as stored.
+    """
     import yaml
 
+    from rpgkit.motionlib.feet import FEET_MODES, apply_feet_mode
     from rpgkit.motionlib.io import import_motions
 
     if not path.is_file():
@@ -388,9 +393,13 @@ def _read_manifest(path: Path) -> list[RobotMotion]:
         entry = {"file": entry} if isinstance(entry, str) else entry
         if not isinstance(entry, dict) or "file" not in entry:
             raise MotionFormatError(path, f"motions[{i}]", "expected {file: ..., skill: ...}")
-        unknown = sorted(set(entry) - {"file", "skill", "name"})
+        unknown = sorted(set(entry) - {"file", "skill", "name", "feet"})
         if unknown:
-            raise MotionFormatError(path, f"motions[{i}]", f"unknown keys {unknown}; valid: ['file', 'skill', 'name']")
+            raise MotionFormatError(path, f"motions[{i}]",
+                                    f"unknown keys {unknown}; valid: ['file', 'skill', 'name', 'feet']")
+        feet = str(entry.get("feet", "raw"))
+        if feet not in FEET_MODES:
+            raise MotionFormatError(path, f"motions[{i}].feet", f"unknown value {feet!r}; valid: {list(FEET_MODES)}")
         raw = str(entry["file"])
         if "RPGKIT_DATA" in raw and "RPGKIT_DATA" not in os.environ:
             raise MotionFormatError(path, f"motions[{i}].file",
@@ -401,5 +410,6 @@ def _read_manifest(path: Path) -> list[RobotMotion]:
             raise MotionFormatError(path, f"motions[{i}].file", f"{f} not found")
         for m in import_motions(f):
             meta = dict(m.meta, name=entry["name"]) if "name" in entry else m.meta
-            out.append(replace(m, skill=str(entry.get("skill") or m.skill), meta=meta))
+            m = replace(m, skill=str(entry.get("skill") or m.skill), meta=meta)
+            out.append(apply_feet_mode(m, feet, path, f"motions[{i}].feet"))
     return out
