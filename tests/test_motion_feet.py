@@ -55,6 +55,9 @@ def test_punch_feet_stop_sliding_and_only_the_legs_change(rpgkit_data):
     assert np.array_equal(out.joint_pos[:, others], m.joint_pos[:, others])
     assert np.array_equal(out.root_pos, m.root_pos) and np.array_equal(out.root_quat, m.root_quat)
     assert not np.array_equal(out.joint_pos[:, legs], m.joint_pos[:, legs])
+    # re-solved legs stay under the G1's joint speed limits (knee 20 rad/s)
+    peak = rep["peak_leg_joint_speed"]["after"]
+    assert peak["rad_s"] < robot.velocity_limit[robot.joint_index(peak["joint"])], peak
 
 
 def test_a_clip_without_skating_comes_back_nearly_unchanged():
@@ -112,3 +115,13 @@ def test_cli_clean_round_trip(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     r = CliRunner().invoke(app, ["motion", "clean", str(tmp_path / "bad.npz"), "-o", str(tmp_path / "y.npz")])
     assert r.exit_code == 2 and "bad.npz" in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_rpg_fight_clean_manifest_is_rpg_fight_with_every_clip_cleaned():
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1] / "datasets" / "manifests"
+    raw = yaml.safe_load((here / "rpg_fight.yaml").read_text())["motions"]
+    clean = yaml.safe_load((here / "rpg_fight_clean.yaml").read_text())["motions"]
+    assert [{k: v for k, v in e.items() if k != "feet"} for e in clean] == raw
+    assert all(e["feet"] == "clean" for e in clean)

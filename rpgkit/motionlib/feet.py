@@ -25,9 +25,9 @@ from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 
 FEET_MODES = ("raw", "clean")
 SIDES = ("left", "right")
-# IK error weights (x, y, z, rotation): pass 1 holds the stance foot's xy and lets height and flatness
-# give way; in pass 2 a swing foot's orientation gives way to its path.
-STANCE_FIRST = np.tile([1.0, 1.0, 0.01, 0.01, 0.01, 0.01], (2, 1))
+# IK error weights (x, y, z, rotation): pass 1 holds the stance foot's position and lets flatness give
+# way (a soft height would sink the foot into the floor); in pass 2 a swing foot's orientation gives way.
+STANCE_FIRST = np.tile([1.0, 1.0, 1.0, 0.01, 0.01, 0.01], (2, 1))
 SWING_WEIGHTS = np.array([1.0, 1.0, 1.0, 0.02, 0.02, 0.02])
 LEG_JOINTS = tuple(
     tuple(f"{s}_{j}_joint" for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"))
@@ -197,7 +197,9 @@ class _Legs:
                 A = np.vstack([J, np.sqrt(lam2) * np.eye(6)])
                 rhs = np.concatenate([e, np.zeros(6)])
                 lo, up = self.lower[li] - q[li], self.upper[li] - q[li]
-                dq = lsq_linear(A, rhs, bounds=(np.minimum(lo, 0), np.maximum(up, 0)), method="bvls").x
+                dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e)
+                if np.any(dq < lo) or np.any(dq > up):  # the bounded solve only where a limit is in the way
+                    dq = lsq_linear(A, rhs, bounds=(np.minimum(lo, 0), np.maximum(up, 0)), method="bvls").x
                 dq *= min(1.0, 0.3 / max(np.abs(dq).max(), 1e-12))  # small steps: no flips to a far branch
                 q[li] = np.clip(q[li] + dq, self.lower[li], self.upper[li])
         return q, ep, er
@@ -285,6 +287,8 @@ def foot_targets(pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, ground: 
             base = p1[2] + (p2[2] - p1[2]) * s[:, 0]  # the pinned heights at lift-off and touch-down
             own = dev[:, 2] + (chord_o[:, 2] - base) * bump
             tp[t, i, 2] = base + np.maximum(lift * bump, own)
+            # Orientation: the clip's own swing orientation, its correction interpolated from the lift-off
+            # to the touch-down pin (a plain slerp between the pins would flatten a kicking foot).
             C1, C2 = R1 @ rot[lo, i].T, R2 @ rot[td, i].T
             w = _log(C1.T @ C2)
             for k, tk in enumerate(t):
@@ -352,8 +356,8 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
     tp, tR = foot_targets(pos, rot, contact, ground, cfg)
 
     # Pass 1, stance frames: the pinned flat foot as far as the limits allow. A wide stance can need
-    # more ankle roll than the G1's +-15 deg, or a longer leg than it has for the clip's pelvis height;
-    # then xy still holds and height/flatness give way. The reached poses are the stance targets of pass 2.
+    # more ankle roll than the G1's +-15 deg (or a longer leg than it has for the clip's pelvis height);
+    # then flatness gives way first. The reached poses are the stance targets of pass 2.
     stance = np.flatnonzero(contact.any(axis=1))
     q_start = q_in.copy()
     reach_p, reach_R = pos.copy(), rot.copy()
@@ -375,7 +379,9 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
         w = np.where(contact[t][:, None], 1.0, SWING_WEIGHTS)
         q[t], res_p[t], res_r[t] = legs.solve(m.root_pos[t], m.root_quat[t], q_start[t], tp[t], tR[t], cfg, w)
         if t and (res_p[t].max() > 1e-3 or res_r[t].max() > 1e-2):  # stuck on a limit: retry from the last frame
-            alt = legs.solve(m.root_pos[t], m.root_quat[t], q[t - 1], tp[t], tR[t], cfg, w)
+            prev = q_in[t].copy()
+            prev[legs.leg[0]], prev[legs.leg[1]] = q[t - 1, legs.leg[0]], q[t - 1, legs.leg[1]]
+            alt = legs.solve(m.root_pos[t], m.root_quat[t], prev, tp[t], tR[t], cfg, w)
             if (alt[1] + 0.1 * alt[2]).sum() < (res_p[t] + 0.1 * res_r[t]).sum():
                 q[t], res_p[t], res_r[t] = alt
 
@@ -394,6 +400,8 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
     off_flat = np.degrees([[np.linalg.norm(_log(flat_R[t, i] @ rot2[t, i].T)) for i in range(2)]
                            for t in range(m.num_frames)])
     swings = [max(0, len(runs(contact[:, i])) - 1) for i in range(2)]
+    leg_cols = np.concatenate(legs.leg)
+    leg_names = tuple(names[j] for j in leg_cols)
     report = {
         "frames": m.num_frames, "fps": m.fps, "ground_level_m": ground, "config": cfg.__dict__.copy(),
         "feet": {
@@ -408,6 +416,7 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
                                          "after": _max(tilt_out[contact[:, i], i])},
                 "contact_off_flat_deg_max": _max(off_flat[contact[:, i], i]),
                 "contact_above_ground_mm_max": _max(1e3 * (pos2[contact[:, i], i, 2] - ground)),
+                "contact_below_ground_mm_max": _max(1e3 * (ground - pos2[contact[:, i], i, 2])),
                 "contact_xy_off_pin_mm_max": _max(1e3 * np.linalg.norm(pos2[:, i, :2] - flat_p[:, i, :2],
                                                                         axis=1)[contact[:, i]]),
             }
@@ -420,6 +429,8 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
         },
         "leg_change_rad": float(np.abs(q - q_in).max()),
         "peak_joint_speed": {"before": _peak_speed(q_in, m.fps, names), "after": _peak_speed(q, m.fps, names)},
+        "peak_leg_joint_speed": {"before": _peak_speed(q_in[:, leg_cols], m.fps, leg_names),
+                                 "after": _peak_speed(q[:, leg_cols], m.fps, leg_names)},
     }
     return out, report
 
