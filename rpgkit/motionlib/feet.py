@@ -67,7 +67,8 @@ class FootCleanConfig:
     drift_yaw: float = 0.35  # this [rad]) from where it landed is split by a step ...
     step_s: float = 0.2  # ... of this duration [s] (the robot cannot stay put while the pelvis moves away)
     lift_per_m: float = 0.25  # swing arc height per metre of step ...
-    lift_min: float = 0.03  # ... clamped to [lift_min, lift_max] above the flat-foot height
+    lift_min: float = 0.05  # ... clamped to [lift_min, lift_max] above the flat-foot height (5 cm: a step
+    # clears the 3 cm band the skate measure of the brief counts as "on the floor")
     lift_max: float = 0.08
     ik_iters: int = 50
     ik_damping: float = 1e-3
@@ -226,7 +227,7 @@ def split_drifting_runs(contact: np.ndarray, pos: np.ndarray, rot: np.ndarray, f
 
     A foot pinned for a whole slow slide would end up out of the leg's reach while the root follows the
     clip, so a run is closed once its foot is ``cfg.drift`` [m] or ``cfg.drift_yaw`` [rad] away from the
-    run's first frame, and the next run starts after the step.
+    run's first frame, and the next run starts after the step (delayed until the other foot stands).
     """
     out = contact.copy()
     half = max(1, int(round(cfg.step_s * fps / 2)))
@@ -237,7 +238,9 @@ def split_drifting_runs(contact: np.ndarray, pos: np.ndarray, rot: np.ndarray, f
             s = a
             for t in range(a, b):
                 far = np.linalg.norm(pos[t, i, :2] - pos[s, i, :2]) > cfg.drift or abs(yaw[t] - yaw[s]) > cfg.drift_yaw
-                if far and t - half - s >= min_frames and b - (t + half) >= min_frames:
+                fits = t - half - s >= min_frames and b - (t + half) >= min_frames
+                # one foot steps at a time: the other one stands throughout (else the step is a hop)
+                if far and fits and out[t - half:t + half, 1 - i].all():
                     out[t - half:t + half, i] = False
                     s = t + half
     return out
