@@ -274,9 +274,15 @@ def foot_targets(pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, ground: 
             if stance_z is not None:
                 tp[a:b, i, 2] = stance_z[a:b, i]
             pins.append((a, b))
-        # Swings between runs: min-jerk chord + the clip's own excursion off its chord.
-        for (_, b1), (a2, _) in zip(rr[:-1], rr[1:], strict=True):
-            lo, td = b1 - 1, a2
+        # Swings between runs: min-jerk chord + the clip's own excursion off its chord. Before the first and
+        # after the last run the clip's first/last frame stands in for the missing pin (a clip cut in mid
+        # slide then steps off instead of sliding on); those get no minimum lift (they can be 1-2 frames).
+        swings = [(b1 - 1, a2, cfg.lift_min) for (_, b1), (a2, _) in zip(rr[:-1], rr[1:], strict=True)]
+        if rr[0][0] > 1:
+            swings.append((0, rr[0][0], 0.0))
+        if rr[-1][1] < T - 1:
+            swings.append((rr[-1][1] - 1, T - 1, 0.0))
+        for lo, td, lift_min in swings:
             p1, p2, R1, R2 = tp[lo, i].copy(), tp[td, i].copy(), tR[lo, i].copy(), tR[td, i].copy()
             t = np.arange(lo + 1, td)
             u = (t - lo) / (td - lo)
@@ -284,7 +290,7 @@ def foot_targets(pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, ground: 
             chord_o = pos[lo, i] + (pos[td, i] - pos[lo, i]) * s
             dev = pos[t, i] - chord_o
             tp[t, i, :2] = p1[:2] + (p2[:2] - p1[:2]) * s + dev[:, :2]
-            lift = np.clip(cfg.lift_per_m * np.linalg.norm(p2[:2] - p1[:2]), cfg.lift_min, cfg.lift_max)
+            lift = np.clip(cfg.lift_per_m * np.linalg.norm(p2[:2] - p1[:2]), lift_min, cfg.lift_max)
             bump = 16 * u**2 * (1 - u) ** 2
             # The clip's own lift over the floor, faded to the pinned ends (mid-swing: never below the clip).
             base = p1[2] + (p2[2] - p1[2]) * s[:, 0]  # the pinned heights at lift-off and touch-down
@@ -296,15 +302,6 @@ def foot_targets(pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, ground: 
             w = _log(C1.T @ C2)
             for k, tk in enumerate(t):
                 tR[tk, i] = C1 @ _exp(w * s[k, 0]) @ rot[tk, i]
-        # Before the first / after the last run: the adjacent run's correction, held.
-        ends = ((slice(0, rr[0][0]), rr[0][0]), (slice(rr[-1][1], T), rr[-1][1] - 1))
-        for sl, edge in ends:
-            p, R = tp[edge, i].copy(), tR[edge, i].copy()
-            off = p - pos[edge, i]
-            C = R @ rot[edge, i].T
-            tp[sl, i] = pos[sl, i] + off
-            tp[sl, i, 2] = np.maximum(tp[sl, i, 2], ground)
-            tR[sl, i] = C @ rot[sl, i]
     return tp, tR
 
 
