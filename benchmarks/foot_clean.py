@@ -42,7 +42,7 @@ def main() -> None:
 
 
 def _table(out: dict) -> str:
-    rows = ["| clip | frames | contact runs / swings (L; R) | travel in contact [m] (L; R) | skate.py measure [m] "
+    rows = ["| clip | frames | contact runs / swings (L; R) | travel in contact [m] (L; R) | low-band travel [m] "
             "(L; R) | max stance tilt [deg] (L; R) | max stance height above floor [mm] | IK miss contact / swing "
             "[mm, deg] | peak leg joint speed [rad/s] | time [s] |",
             "|---|---:|---|---|---|---|---:|---|---|---:|"]
@@ -65,7 +65,9 @@ def _table(out: dict) -> str:
     head = (f"# Foot-skate cleaning of the rpg_fight clips (`benchmarks/foot_clean.py`)\n\n"
             f"`rpgkit.motionlib.feet.clean_feet` with its default config on each clip of `{out['manifest']}` as stored "
             f"(before grounding; grounding only shifts z). 1-minute load average {out['load_avg_1min']:.1f} on the "
-            f"2-core machine (a training job running), so times are upper bounds. Per-field meaning: "
+            f"2-core machine (a training job running), so times are upper bounds. Travel in contact: horizontal "
+            f"ankle travel while the foot is detected standing; low-band travel: while the ankle is within 3 cm of "
+            f"its lowest height (the issue's skate.py measure, here on the clip's own frames). Per-field meaning: "
             f"docs/training.md, \"Reference feasibility: sliding feet\"; all numbers: foot_clean.json.\n\n")
     return head + "\n".join(rows) + "\n"
 
