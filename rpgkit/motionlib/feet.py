@@ -2,13 +2,15 @@
 
 Retargeted clips often slide a foot over the floor while it carries weight (PBHC Hooks_punch: 0.7 m per
 foot), which a tracking policy cannot reproduce: the real foot sticks, the reference walks away. Here a
-foot is in contact while its ankle-roll link is near the clip's ground level and moves slowly. Within a
-contact run the foot is pinned flat (ankle xy and yaw: the run's median; height: the clip's ground
-level, which :func:`rpgkit.motionlib.ground.grounded` later puts on the floor). Between runs the ankle
-travels from the lift-off spot to the touch-down spot on a minimum-jerk path with a lift arc, keeping
-the clip's own excursion off that chord (a kick still kicks). Then only the 12 leg joints are re-solved
-per frame (damped least squares on the MuJoCo model, warm-started from the clip's angles, within the
-joint limits); the root and every other joint stay bit-identical.
+foot is in contact while its ankle-roll link is near the clip's ground level and moves slowly; a slow
+slide longer than ``drift`` becomes a sequence of short steps (one foot at a time). Within a contact
+run the foot is pinned flat (ankle xy and yaw: the run's median; height: the clip's ground level, which
+:func:`rpgkit.motionlib.ground.grounded` later puts on the floor). Between runs the ankle travels from
+the lift-off spot to the touch-down spot on a minimum-jerk path with a lift arc, keeping the clip's own
+excursion off that chord (a kick still kicks). Then only the 12 leg joints are re-solved per frame
+(damped Gauss-Newton on the MuJoCo model with the joint limits as bounds, warm-started from the clip's
+angles) in two passes: first the flattest stance foot the limits allow, then every frame against
+those stance poses and the swing paths. The root and every other joint stay bit-identical.
 """
 
 from __future__ import annotations
@@ -114,12 +116,6 @@ def _exp(v: np.ndarray) -> np.ndarray:
     if th < 1e-12:
         return np.eye(3) + K
     return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K)
-
-
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    out = np.empty(9)
-    mujoco.mju_quat2Mat(out, q)
-    return out.reshape(3, 3)
 
 
 def _min_jerk(u: np.ndarray) -> np.ndarray:
