@@ -171,6 +171,7 @@ class _Legs:
         q = q0.copy()
         lam2 = cfg.ik_damping**2
         W = np.ones((2, 6)) if weights is None else weights
+        prev_cost = np.inf
         for it in range(cfg.ik_iters + 1):
             self.set(root_pos, root_quat, q)
             errs = []
@@ -181,8 +182,12 @@ class _Legs:
                 errs.append((ep, er))
             ep = np.array([np.linalg.norm(e[0]) for e in errs])
             er = np.array([np.linalg.norm(e[1]) for e in errs])
-            if (ep.max() < cfg.ik_tol_pos and er.max() < cfg.ik_tol_rot) or it == cfg.ik_iters:
+            cost = sum(float(np.sum((W[i] * np.concatenate(errs[i])) ** 2)) for i in range(2))
+            # done: within tolerance, or no longer improving (a target the limits keep out of reach)
+            if (ep.max() < cfg.ik_tol_pos and er.max() < cfg.ik_tol_rot) or it == cfg.ik_iters or (
+                    it and cost > prev_cost * (1 - 1e-4)):
                 break
+            prev_cost = cost
             mujoco.mj_comPos(m, d)  # mj_jac reads cdof/subtree_com
             for i in range(2):
                 cols = self.dof_adr[self.leg[i]]
