@@ -140,3 +140,35 @@ def test_a_committed_snapshot_resumes_from_latest_pt(tmp_path):
         f.unlink()
     r = train_experts(two_skill_lib().motions, run, cfg.replace(iterations=1), resume=True, log=False)
     assert r.iteration == 3 and _iterations(run) == [1, 2, 3]
+
+
+def test_sigterm_saves_a_background_run_that_ignores_sigint(tmp_path):
+    """``kill`` (SIGTERM) of a training job started in the background, where SIGINT is ignored, saves the last
+    finished iteration like Ctrl-C does, and the run resumes from it."""
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({**tiny_cfg().to_dict(), "save_interval": 1000}))
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "rpgkit", "train", "experts", "--motions", str(SAMPLE), "--out", str(out),
+           "--config", str(cfg), "--iterations", "100000"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # as `cmd &` in a script: SIGINT ignored (the shell's trap is inherited through exec)
+    proc = subprocess.Popen(["sh", "-c", 'trap "" INT; exec "$@"', "sh", *cmd], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and len(_iterations(out) if (out / "metrics.csv").is_file() else []) < 2:
+            time.sleep(0.5)
+        assert (out / "metrics.csv").is_file(), "the run never finished an iteration"
+        proc.send_signal(signal.SIGTERM)
+        output, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, output
+    saved = load_checkpoint(out / "runner_state.pt")["iteration"]
+    assert saved >= 2 and f"error: interrupted, saved iteration {saved} in {out}" in output
+    assert _iterations(out)[-1] == saved  # no metrics row beyond the snapshot
+    res = CliRunner().invoke(app, ["train", "experts", "--motions", str(SAMPLE), "--out", str(out), "--resume",
+                                   "--iterations", "1"])
+    assert res.exit_code == 0, res.output
+    assert load_checkpoint(out / "runner_state.pt")["iteration"] == saved + 1

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import signal
+import threading
 from pathlib import Path
 
 from rpgkit.atomic import atomic_path
@@ -101,10 +103,22 @@ def _iteration(row: dict) -> int | None:
 
 @contextlib.contextmanager
 def saved_on_interrupt(runner, run_dir: Path):
-    """On Ctrl-C, save ``runner`` (its last finished iteration) and raise one :class:`Interrupted` line."""
+    """On Ctrl-C or SIGTERM, save ``runner`` (its last finished iteration) and raise one :class:`Interrupted`
+    line. SIGTERM is what ``kill``, a batch scheduler or a shutdown sends, and a job started in the
+    background of a non-interactive shell ignores SIGINT, so Ctrl-C alone would leave such runs to lose
+    everything since their last periodic save."""
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        def _term(signum, frame):
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGTERM, _term)
     try:
         yield
     except KeyboardInterrupt:
         runner.save()
         raise Interrupted(f"interrupted, saved iteration {runner.iteration} in {run_dir} "
                           "(continue with --resume)") from None
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
