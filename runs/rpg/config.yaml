@@ -1,9 +1,10 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 380
+  iterations: 2000
   seed: 3
   device: cpu
+  sim_backend: cpu
   save_interval: 10
   torch_threads: 1
   init_from: runs/rpg_phase2
@@ -38,6 +39,7 @@ config:
     anchor_height_limit: 0.25
     anchor_ori_limit: 0.8
     end_effector_height_limit: 0.25
+    point_dist_limit: null
     reset_joint_noise: 0.05
     reset_root_vel_noise: 0.1
   rpg:
@@ -162,4 +164,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight.yaml
-git_revision: 43558b6-dirty
+git_revision: 16d893a
