@@ -97,6 +97,22 @@ def test_manifest_feet_option_cleans_at_load_and_refuses_unknown_values(tmp_path
         MotionLib.load(_manifest(tmp_path, "pinned"))
 
 
+def test_the_evaluator_scores_against_the_clip_the_manifest_asks_for(tmp_path):
+    """`rpgkit eval --motions` honours `feet:` as training does (it used to score every run on the raw clip)."""
+    from rpgkit.errors import RpgkitError
+    from rpgkit.eval.evaluate import load_skill_motions, load_skills
+
+    lib = MotionLib.load(_manifest(tmp_path, "clean"))
+    skills = load_skills(_manifest(tmp_path, "clean"))
+    assert [s.feet for s in skills] == ["clean"]
+    clean = load_skill_motions(skills, ground=False)[0]
+    np.testing.assert_array_equal(clean.joint_pos, lib.motions[0].joint_pos)
+    raw = load_skill_motions(load_skills(_manifest(tmp_path, "raw")), ground=False)[0]
+    assert np.abs(clean.joint_pos - raw.joint_pos).max() > 1e-3  # the legs were re-solved
+    with pytest.raises(RpgkitError, match=r"motions\[0\]\.feet: unknown value 'pinned'; valid: \['raw', 'clean'\]"):
+        load_skills(_manifest(tmp_path, "pinned"))
+
+
 def test_cli_clean_round_trip(tmp_path):
     src = tmp_path / "step.npz"
     _step_clip().save(src)

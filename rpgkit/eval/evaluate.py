@@ -26,6 +26,7 @@ from rpgkit.eval.plots import plot_gating, plot_tracking
 from rpgkit.eval.sim2sim import Sim2SimConfig
 from rpgkit.eval.trials import Trial, TrialPool, TrialRunner, default_workers, plan_trials
 from rpgkit.eval.video import RolloutVideo
+from rpgkit.motionlib.feet import FEET_MODES, apply_feet_mode
 from rpgkit.motionlib.ground import grounded
 from rpgkit.policy.interface import Policy, PolicyInput, PolicyOutput, SwitchingPolicy
 from rpgkit.policy.loader import load_policy
@@ -38,10 +39,12 @@ MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
 
 @dataclass(frozen=True)
 class Skill:
-    """A skill of the evaluation: its name (table label) and reference clip file."""
+    """A skill of the evaluation: its name (table label), reference clip file and the manifest's ``feet``
+    option (``raw`` or ``clean``: the clip's sliding feet removed at load, as ``rpgkit train`` does)."""
 
     name: str
     path: Path
+    feet: str = "raw"
 
 
 def skill_name_from_path(path: Path) -> str:
@@ -92,7 +95,10 @@ def load_skills(spec: str | Path) -> list[Skill]:
         p = p if p.is_absolute() else path.parent / p
         if not p.is_file():
             raise RpgkitError(f"{path}: {key}[{i}].{file_key} {p} not found")
-        skills.append(Skill(str(e.get(name_key) or e.get("name") or skill_name_from_path(p)), p))
+        feet = str(e.get("feet", "raw"))
+        if feet not in FEET_MODES:
+            raise RpgkitError(f"{path}: {key}[{i}].feet: unknown value {feet!r}; valid: {list(FEET_MODES)}")
+        skills.append(Skill(str(e.get(name_key) or e.get("name") or skill_name_from_path(p)), p, feet))
     names = [s.name for s in skills]
     if len(set(names)) != len(names):
         raise RpgkitError(f"{path}: skill names must be unique, got {names}")
@@ -234,7 +240,7 @@ def load_skill_motions(skills: list[Skill], ground: bool = True) -> list:
 
     out = []
     for s in skills:
-        m = dataclasses.replace(load_reference(s.path), skill=s.name)
+        m = apply_feet_mode(dataclasses.replace(load_reference(s.path), skill=s.name), s.feet, s.path)
         out.append(grounded(m) if ground else m)
     return out
 
