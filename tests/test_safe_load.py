@@ -79,8 +79,9 @@ def _train(out: Path, *extra: str):
     d = tiny_cfg().to_dict()
     d.update(iterations=1)
     tmp.write_text(yaml.safe_dump(d))
-    return runner.invoke(app, ["train", "experts", "--motions", str(SAMPLE), "--out", str(out), "--config", str(cfg),
-                               *extra])
+    # a resumed run reads its own config.yaml (--config with --resume is refused)
+    opts = ["--iterations", "1"] if "--resume" in extra else ["--config", str(cfg)]
+    return runner.invoke(app, ["train", "experts", "--motions", str(SAMPLE), "--out", str(out), *opts, *extra])
 
 
 def test_train_refuses_hostile_init_from_and_resume_state(tmp_path):
