@@ -107,7 +107,14 @@ def test_env_matches_the_recorded_rewards_terminations_and_observations(golden, 
     assert want[f"{name}/terminated"].sum() > 0
     if name == "expert":
         assert want["expert/switched"].sum() > 0
-    differ = [k for k in now if not np.array_equal(now[k], want[k])]
+    # Floats to a few float32 ulps: torch's vectorised exp/log kernels differ by one ulp between CPUs (AVX2
+    # vs AVX-512), which is not a change of the env; flags, skills and counts must match exactly.
+    def same(a, b):
+        if np.issubdtype(a.dtype, np.floating):
+            return a.shape == b.shape and np.allclose(a, b, rtol=1e-6, atol=1e-7)
+        return np.array_equal(a, b)
+
+    differ = [k for k in now if not same(now[k], want[k])]
     assert not differ, f"differ from the recording: {differ}"
 
 
