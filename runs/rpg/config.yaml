@@ -1,13 +1,13 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 2000
-  seed: 3
+  iterations: 3000
+  seed: 0
   device: cpu
   sim_backend: cpu
   save_interval: 10
   torch_threads: 1
-  init_from: runs/rpg_phase2
+  init_from: runs/rpg
   feedforward_init: null
   env:
     gains: pbhc
@@ -163,5 +163,5 @@ skills:
 - punch
 - sword
 - kick
-motions: ../../datasets/manifests/rpg_fight.yaml
-git_revision: 16d893a
+motions: ../../datasets/manifests/rpg_fight_clean.yaml
+git_revision: f83af32
