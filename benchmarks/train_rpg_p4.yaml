@@ -3,8 +3,9 @@
 #   rpgkit train experts --motions datasets/manifests/rpg_fight_clean.yaml \
 #       --config benchmarks/train_rpg_p4.yaml --out runs/rpg_p4 --iterations N
 # (ablation G, benchmarks/results/ablation_feet_clean.md: trained on the cleaned punch / sword clips the
-# worst 0.5 s tracking error falls 0.55 -> 0.47 m and 0.50 -> 0.43 m at equal env steps). When it is
-# evaluated, its snapshot replaces runs/rpg.
+# worst 0.5 s tracking error falls 0.55 -> 0.47 m and 0.50 -> 0.43 m at equal env steps). Run once on
+# 2026-12-20 (344 iterations, 8.48 M env steps); its snapshot replaced runs/rpg, so continue it with
+#   rpgkit train experts --motions datasets/manifests/rpg_fight_clean.yaml --out runs/rpg --iterations N --resume
 num_envs: 256
 torch_threads: 1
 save_interval: 10
