@@ -34,6 +34,16 @@ def _pick(path: Path, clip: str | None, robot: str | None = None):
     raise RpgkitError(f"{path}: no clip {clip!r}; valid: {[m.meta.get('key', m.skill) for m in motions]}")
 
 
+def _check_npz_output(src: Path, dst: Path, command: str) -> None:
+    """``motion cut`` / ``motion clean`` write one rpgkit .npz, never onto their input."""
+    from rpgkit.errors import RpgkitError
+
+    if dst.resolve() == src.resolve():
+        raise RpgkitError(f"{dst}: the output would overwrite the input; choose another path")
+    if dst.suffix.lower() != ".npz":
+        raise RpgkitError(f"{dst}: motion {command} writes an rpgkit .npz; give the output a .npz name")
+
+
 def register(app: typer.Typer) -> None:
     motion_app = typer.Typer(help="Robot reference motions: inspect, convert, render.", no_args_is_help=True)
     app.add_typer(motion_app, name="motion")
@@ -111,13 +121,9 @@ def register(app: typer.Typer) -> None:
         from dataclasses import replace
 
         with user_errors():
-            from rpgkit.errors import RpgkitError
             from rpgkit.motionlib import export_motion
 
-            if dst.resolve() == src.resolve():
-                raise RpgkitError(f"{dst}: the output would overwrite the input; choose another path")
-            if dst.suffix.lower() != ".npz":
-                raise RpgkitError(f"{dst}: motion cut writes an rpgkit .npz; give the output a .npz name")
+            _check_npz_output(src, dst, "cut")
             m = _pick(src, clip)
             if m.body_pos_w is None:
                 m = m.with_bodies()
@@ -138,15 +144,12 @@ def register(app: typer.Typer) -> None:
         import json
 
         with user_errors():
-            from rpgkit.atomic import write_atomic
+            from rpgkit.atomic import write_text_atomic
             from rpgkit.errors import RpgkitError
             from rpgkit.motionlib import export_motion
             from rpgkit.motionlib.feet import clean_feet
 
-            if out.resolve() == src.resolve():
-                raise RpgkitError(f"{out}: the output would overwrite the input; choose another path")
-            if out.suffix.lower() != ".npz":
-                raise RpgkitError(f"{out}: motion clean writes an rpgkit .npz; give the output a .npz name")
+            _check_npz_output(src, out, "clean")
             if report is not None and report.suffix.lower() != ".json":
                 raise RpgkitError(f"{report}: --report writes JSON; give it a .json name")
             m = _pick(src, clip)
@@ -155,8 +158,7 @@ def register(app: typer.Typer) -> None:
             cleaned, rep = clean_feet(m)
             path = export_motion(cleaned, out)
             if report is not None:
-                text = json.dumps({"input": str(src), **rep}, indent=1).encode()
-                write_atomic(report, lambda f: f.write(text), suffix=".json")
+                write_text_atomic(report, json.dumps({"input": str(src), **rep}, indent=1))
         skate = ", ".join(f"{side} {v['skate_contact_m']['before']:.2f} -> {v['skate_contact_m']['after']:.3f} m"
                           for side, v in rep["feet"].items())
         Console().print(f"wrote {path}: foot travel while in contact {skate}")

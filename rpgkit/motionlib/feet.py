@@ -436,14 +436,19 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
     return out, report
 
 
-def apply_feet_mode(m: RobotMotion, mode: str, where: object = "<motion>", field: str = "feet") -> RobotMotion:
-    """``m`` as the manifest's ``feet:`` option asks (``raw``: unchanged, ``clean``: :func:`clean_feet`)."""
+def check_feet_mode(mode: str, where: object = "<motion>", field: str = "feet") -> None:
+    """Refuse a ``feet:`` value other than :data:`FEET_MODES`, naming the file and field."""
     from rpgkit.errors import MotionFormatError
 
     if mode not in FEET_MODES:
         raise MotionFormatError(where, field, f"unknown value {mode!r}; valid: {list(FEET_MODES)}")
+
+
+def apply_feet_mode(m: RobotMotion, mode: str, where: object = "<motion>", field: str = "feet") -> RobotMotion:
+    """``m`` as the manifest's ``feet:`` option asks (``raw``: unchanged, ``clean``: :func:`clean_feet`)."""
+    check_feet_mode(mode, where, field)
     return m if mode == "raw" else clean_feet(m)[0]
 
 
-__all__ = ["FEET_MODES", "FootCleanConfig", "apply_feet_mode", "clean_feet", "clean_mask", "contact_skate",
-           "detect_foot_contacts", "foot_targets", "low_skate", "runs", "split_drifting_runs"]
+__all__ = ["FEET_MODES", "FootCleanConfig", "apply_feet_mode", "check_feet_mode", "clean_feet", "clean_mask",
+           "contact_skate", "detect_foot_contacts", "foot_targets", "low_skate", "runs", "split_drifting_runs"]

@@ -377,7 +377,7 @@ def _read_manifest(path: Path) -> list[RobotMotion]:
     """
     import yaml
 
-    from rpgkit.motionlib.feet import FEET_MODES, apply_feet_mode
+    from rpgkit.motionlib.feet import apply_feet_mode, check_feet_mode
     from rpgkit.motionlib.io import import_motions
 
     if not path.is_file():
@@ -398,8 +398,7 @@ def _read_manifest(path: Path) -> list[RobotMotion]:
             raise MotionFormatError(path, f"motions[{i}]",
                                     f"unknown keys {unknown}; valid: ['file', 'skill', 'name', 'feet']")
         feet = str(entry.get("feet", "raw"))
-        if feet not in FEET_MODES:
-            raise MotionFormatError(path, f"motions[{i}].feet", f"unknown value {feet!r}; valid: {list(FEET_MODES)}")
+        check_feet_mode(feet, path, f"motions[{i}].feet")
         raw = str(entry["file"])
         if "RPGKIT_DATA" in raw and "RPGKIT_DATA" not in os.environ:
             raise MotionFormatError(path, f"motions[{i}].file",
