@@ -29,3 +29,13 @@ def test_head_stays_float32_under_autocast_and_keeps_its_weights():
     # and the rounding of the head's own product is gone: the same bf16 input gives the float32 product
     h = hidden.float()
     torch.testing.assert_close(out, torch.nn.functional.linear(h, actor.mlp[-1].weight, actor.mlp[-1].bias))
+
+
+def test_bf16_is_fast_follows_the_cpu_flags(monkeypatch):
+    from rpgkit.train import precision
+
+    assert precision.bf16_is_fast("cuda:0")
+    for avx512_bf16, amx, want in ((False, False, False), (True, False, True), (False, True, True)):
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v)
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v)
+        assert precision.bf16_is_fast("cpu") is want

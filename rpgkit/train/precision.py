@@ -37,3 +37,12 @@ def keep_head_float32(model: nn.Module) -> nn.Module:
     new.load_state_dict(old.state_dict())
     mlp[idx] = new
     return model
+
+
+def bf16_is_fast(device: str) -> bool:
+    """Whether bf16 matmuls run natively on ``device``: always on CUDA; on a CPU only with AVX512-BF16 or
+    AMX. Elsewhere torch emulates them, and the update is slower, not faster (an AVX2 EPYC: 10.8 s per
+    update in bf16 against 2.4 s in float32, docs/training.md)."""
+    if not str(device).startswith("cpu"):
+        return True
+    return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())

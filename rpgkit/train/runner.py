@@ -38,7 +38,7 @@ from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.distributed import DistContext
 from rpgkit.train.overlap import start_distribution
-from rpgkit.train.precision import keep_head_float32
+from rpgkit.train.precision import bf16_is_fast, keep_head_float32
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
 from rpgkit.train.snapshot import load_snapshot, save_snapshot, saved_on_interrupt
@@ -65,6 +65,9 @@ class MultiExpertRunner:
         torch.manual_seed(cfg.seed)
         torch.set_num_threads(cfg.torch_threads)  # more threads than free cores slows small MLPs down
         torch.set_flush_denormal(True)
+        if pc.mixed_precision and self.log and not bf16_is_fast(self.device):
+            print(f"warning: ppo.mixed_precision on a CPU without AVX512-BF16 or AMX ({torch.backends.cpu."
+                  "get_cpu_capability()}): torch emulates bf16 and the update runs several times slower")
         obs = env.get_observations()
         self.obs_dims = {k: obs[k].shape[-1] for k in ("policy", "critic")}
         self.skills = list(env.skill_names)
