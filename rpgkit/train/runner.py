@@ -66,8 +66,9 @@ class MultiExpertRunner:
         torch.set_num_threads(cfg.torch_threads)  # more threads than free cores slows small MLPs down
         torch.set_flush_denormal(True)
         if pc.mixed_precision and self.log and not bf16_is_fast(self.device):
-            print(f"warning: ppo.mixed_precision on a CPU without AVX512-BF16 or AMX ({torch.backends.cpu."
-                  "get_cpu_capability()}): torch emulates bf16 and the update runs several times slower")
+            cap = torch.backends.cpu.get_cpu_capability()
+            print(f"warning: ppo.mixed_precision on a CPU without AVX512-BF16 or AMX ({cap}): torch emulates "
+                  "bf16 and the update runs several times slower")
         obs = env.get_observations()
         self.obs_dims = {k: obs[k].shape[-1] for k in ("policy", "critic")}
         self.skills = list(env.skill_names)
