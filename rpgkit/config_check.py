@@ -19,8 +19,9 @@ _POSITIVE, _NON_NEGATIVE, _FRACTION = (0.0, None, False), (0.0, None, True), (0.
 RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     **{k: (1, None, True) for k in ("num_envs", "save_interval", "torch_threads", "decimation", "num_threads",
                                      "num_steps_per_env", "num_learning_epochs", "num_mini_batches")},
-    **{k: _POSITIVE for k in ("learning_rate", "init_noise_std", "clip_param", "max_grad_norm", "desired_kl",
-                              "sim_dt", "friction", "action_clip", "curriculum_up_len", "curriculum_down_len")},
+    **{k: _POSITIVE for k in ("learning_rate", "critic_learning_rate", "init_noise_std", "clip_param",
+                              "max_grad_norm", "desired_kl", "sim_dt", "friction", "action_clip",
+                              "curriculum_up_len", "curriculum_down_len")},
     **{k: _NON_NEGATIVE for k in ("iterations", "max_jump", "entropy_coef", "value_loss_coef", "obs_noise",
                                   "control_delay", "smooth_coef", "body_dist_min", "height_limit")},
     **{k: _FRACTION for k in ("gamma", "lam", "p_trans", "p_jump")},

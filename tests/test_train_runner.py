@@ -245,3 +245,39 @@ def test_overlap_adaptive_rate_measures_the_update_not_the_policy_lag(lib, tmp_p
     # iterations 2 and 3 learn from rollouts of the previous weights: still no KL before the first step
     assert max(first_kl) < 1e-6, first_kl
     r.env.close()
+
+
+def test_critic_learning_rate_is_held_while_the_schedule_moves_the_actors(lib, tmp_path):
+    """ppo.critic_learning_rate: the critic's Adam group keeps its rate; the adaptive schedule moves the
+    actor's (rsl-rl's learning_rate reads group 0); the run resumes with both groups."""
+    import dataclasses
+
+    from rpgkit.train.optim import CriticRateAdam
+
+    cfg = tiny_cfg()
+    cfg = cfg.replace(iterations=2, ppo=dataclasses.replace(cfg.ppo, learning_rate=1e-3, critic_learning_rate=3e-4))
+    r = train_experts(lib.motions, tmp_path, cfg, log=False)
+    for alg in r.algs:
+        assert isinstance(alg.optimizer, CriticRateAdam)
+        actor_group, critic_group = alg.optimizer.param_groups
+        assert critic_group["lr"] == 3e-4
+        assert alg.learning_rate == actor_group["lr"] != 1e-3  # the schedule moved it
+        assert {id(p) for p in critic_group["params"]} == {id(p) for p in alg.critic.parameters()}
+        assert {id(p) for p in actor_group["params"]} == {id(p) for p in alg.actor.parameters()}
+    r.env.close()
+    r = train_experts(lib.motions, tmp_path, cfg.replace(iterations=1), resume=True, log=False)
+    assert r.iteration == 3 and all(a.optimizer.param_groups[1]["lr"] == 3e-4 for a in r.algs)
+    r.env.close()
+
+
+def test_critic_learning_rate_must_be_positive(tmp_path):
+    from rpgkit.errors import RpgkitError
+    from rpgkit.train.config import TrainConfig
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("ppo:\n  critic_learning_rate: -1.0e-3\n")
+    with pytest.raises(RpgkitError, match="critic_learning_rate"):
+        TrainConfig.from_yaml(bad)
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("ppo:\n  critic_learning_rate: null\n")
+    assert TrainConfig.from_yaml(ok).ppo.critic_learning_rate is None

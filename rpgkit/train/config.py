@@ -133,6 +133,9 @@ class PPOConfig:
     max_grad_norm: float = 1.0
     schedule: str = "adaptive"
     desired_kl: float = 0.01
+    # A fixed learning rate for the critic (its own Adam group, rpgkit.train.optim); None: the critic shares
+    # the actor's rate, which the adaptive schedule sets from the actor's KL (rsl-rl's behaviour).
+    critic_learning_rate: float | None = None
     # Collect the next rollout while the experts learn from the last one (two cores busy at once; a
     # one-iteration policy lag; not bitwise reproducible, since both threads draw from torch's RNG).
     overlap: bool = False

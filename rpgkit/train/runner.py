@@ -37,6 +37,7 @@ from rpgkit.policy.checkpoint import build_actor, git_revision
 from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.distributed import DistContext
+from rpgkit.train.optim import CriticRateAdam
 from rpgkit.train.overlap import start_distribution
 from rpgkit.train.precision import bf16_is_fast, keep_head_float32
 from rpgkit.train.rewards import TRACKING_TERMS
@@ -119,8 +120,11 @@ class MultiExpertRunner:
                     multi_gpu_cfg=self.dist.multi_gpu_cfg(),
                 )
             )
-            if pc.fused_adam:  # one kernel per step instead of a loop over parameter tensors
-                alg = self.algs[-1]
+            alg = self.algs[-1]
+            if pc.critic_learning_rate is not None:  # the schedule steers the actor only (optim.py)
+                alg.optimizer = CriticRateAdam(actor.parameters(), critic.parameters(), lr=pc.learning_rate,
+                                               critic_lr=pc.critic_learning_rate, fused=pc.fused_adam or None)
+            elif pc.fused_adam:  # one kernel per step instead of a loop over parameter tensors
                 params = [p for g in alg.optimizer.param_groups for p in g["params"]]
                 alg.optimizer = torch.optim.Adam(params, lr=pc.learning_rate, fused=True)
         self.timings: list[dict] = []
