@@ -281,3 +281,49 @@ def test_critic_learning_rate_must_be_positive(tmp_path):
     ok = tmp_path / "ok.yaml"
     ok.write_text("ppo:\n  critic_learning_rate: null\n")
     assert TrainConfig.from_yaml(ok).ppo.critic_learning_rate is None
+
+
+@pytest.mark.parametrize("ratio", ["behaviour", "start"])
+def test_overlap_ratio_against_the_behaviour_or_the_start_policy(lib, tmp_path, ratio):
+    """ppo.overlap_ratio: "start" stores the update-start policy's log-probabilities, so the first mini-batch's
+    ratio is 1; "behaviour" keeps the lagged collector's, which differ once the experts have learnt."""
+    import dataclasses
+
+    from rpgkit.train import runner as runner_mod
+
+    cfg = tiny_cfg()
+    cfg = cfg.replace(iterations=3, ppo=dataclasses.replace(cfg.ppo, overlap=True, overlap_ratio=ratio,
+                                                             learning_rate=1e-3))
+    gaps: list[float] = []
+    real_update = runner_mod.PPO.update
+
+    def spy(alg):
+        batch = alg.storage
+        with torch.no_grad():
+            alg.actor(batch.observations[0], stochastic_output=True)
+            logp = alg.actor.get_output_log_prob(batch.actions[0])
+        gaps.append(float((logp - batch.actions_log_prob[0, :, 0]).abs().max()))
+        return real_update(alg)
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(runner_mod.PPO, "update", spy):
+        r = train_experts(lib.motions, tmp_path, cfg, log=False)
+    r.env.close()
+    later = gaps[len(r.algs):]  # rollouts collected by weights one update old
+    if ratio == "start":
+        assert max(gaps) < 1e-5, gaps
+    else:
+        assert max(later) > 1e-3, gaps
+
+
+def test_overlap_ratio_names_the_valid_ratios(lib, tmp_path):
+    import dataclasses
+
+    from rpgkit.errors import RpgkitError
+
+    cfg = tiny_cfg()
+    cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, overlap_ratio="lagged"))
+    valid = r"valid: \['behaviour', 'start'\]"
+    with pytest.raises(RpgkitError, match=r"ppo.overlap_ratio: unknown ratio 'lagged'; " + valid):
+        MultiExpertRunner(TrackingEnv(lib, cfg), cfg, tmp_path, log=False)

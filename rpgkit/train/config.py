@@ -139,6 +139,9 @@ class PPOConfig:
     # Collect the next rollout while the experts learn from the last one (two cores busy at once; a
     # one-iteration policy lag; not bitwise reproducible, since both threads draw from torch's RNG).
     overlap: bool = False
+    # With overlap, PPO's ratio against the policy that collected the samples ("behaviour", exact importance
+    # ratio) or against the policy at the start of the update ("start": the ratio starts at 1; train/overlap.py).
+    overlap_ratio: str = "behaviour"
     # Adam with the fused (single-kernel) step.
     fused_adam: bool = True
     # bf16 autocast of the PPO update's forward passes (rsl-rl's use_mixed_precision) with the action-mean and

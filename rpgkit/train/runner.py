@@ -38,7 +38,7 @@ from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.distributed import DistContext
 from rpgkit.train.optim import CriticRateAdam
-from rpgkit.train.overlap import start_distribution
+from rpgkit.train.overlap import OVERLAP_RATIOS, start_policy
 from rpgkit.train.precision import bf16_is_fast, keep_head_float32
 from rpgkit.train.rewards import TRACKING_TERMS
 from rpgkit.train.run_log import RunLog
@@ -63,6 +63,8 @@ class MultiExpertRunner:
         self.env, self.cfg, self.run_dir, self.log = env, cfg, Path(run_dir), log and self.dist.is_main
         self.device = cfg.device
         pc = cfg.ppo
+        if pc.overlap_ratio not in OVERLAP_RATIOS:
+            raise RpgkitError(f"ppo.overlap_ratio: unknown ratio {pc.overlap_ratio!r}; valid: {list(OVERLAP_RATIOS)}")
         torch.manual_seed(cfg.seed)
         torch.set_num_threads(cfg.torch_threads)  # more threads than free cores slows small MLPs down
         torch.set_flush_denormal(True)
@@ -362,7 +364,10 @@ class MultiExpertRunner:
             st.advantages[0] = ((a - a.mean()) / (a.std() + 1e-8))[:, None]
             st.actions_log_prob[0] = logp.flatten()[ids, None]
             if self.cfg.ppo.overlap:  # the adaptive rate must see this update's step, not the lag (train/overlap.py)
-                st.distribution_params = tuple(p[None] for p in start_distribution(alg.actor, o))
+                mu, sd, start_logp = start_policy(alg.actor, o, st.actions[0])
+                st.distribution_params = (mu[None], sd[None])
+                if self.cfg.ppo.overlap_ratio == "start":  # the ratio starts at 1, the lag's weight dropped
+                    st.actions_log_prob[0] = start_logp.reshape(-1, 1)
             else:
                 st.distribution_params = (mean.flatten(0, 1)[ids][None], std.flatten(0, 1)[ids][None])
             st.step = 1
