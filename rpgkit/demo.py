@@ -180,6 +180,78 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
             **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report}}
 
 
+REPO = Path(__file__).resolve().parents[1]
+COMMITTED_RUN = REPO / "runs" / "rpg"
+COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
+
+
+def _available_clips(quick: bool) -> list[dict]:
+    """The committed run's manifest entries whose files are on this machine, with absolute paths. The sword
+    clip ships with the project; jump, punch and kick live in the team's data folder (ASAP, PBHC).
+    ``quick`` keeps the first available one."""
+    import yaml
+
+    entries = yaml.safe_load(COMMITTED_MANIFEST.read_text())["motions"]
+    found = [{**e, "file": str((COMMITTED_MANIFEST.parent / e["file"]).resolve())} for e in entries]
+    found = [e for e in found if Path(e["file"]).is_file()]
+    if quick:  # a clip that ships with the project first (the sword), then any
+        found = sorted(found, key=lambda e: not Path(e["file"]).is_relative_to(REPO))[:1]
+    return found
+
+
+def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit eval` of the committed experts (runs/rpg, trained for hours): which skills they complete."""
+    import yaml
+
+    if not (COMMITTED_RUN / "experts").is_dir():
+        return {"skipped": f"{COMMITTED_RUN} is not here (it ships with a source checkout, not the wheel)"}
+    clips = _available_clips(cfg.quick)
+    if not clips:
+        return {"skipped": f"none of the clips of {COMMITTED_MANIFEST} is on this machine"}
+    manifest = cfg.out / "trained_skills.yaml"
+    manifest.write_text(yaml.safe_dump({"motions": clips}, sort_keys=False))
+    ctx["trained_manifest"] = manifest
+    policies = ",".join(str(COMMITTED_RUN / "experts" / c["skill"] / "latest.pt") for c in clips)
+    args = ["eval", "--table", "tracking", "--method", f"rpg={policies}", "--motions", manifest,
+            "--json", cfg.out / "trained_tables.json", "--md", cfg.out / "trained_tables.md"]
+    if cfg.video:
+        args += ["--video", cfg.out / "trained_experts.mp4"]
+    _rpgkit(*args)
+    tracking = json.loads((cfg.out / "trained_tables.json").read_text())["tracking"]["rpg"]
+    skills = {k: {"done": bool(v["success"] >= 1.0), "fell": not v["survived"], "E_gmpbpe_mm": v["E_gmpbpe"],
+                  "ends_at_s": v["fail_time"]} for k, v in tracking.items()}
+    ctx["done_skills"] = [k for k, v in skills.items() if v["done"]]
+    return {"run": str(COMMITTED_RUN), "skills": skills,
+            "note": "done = tracked to the clip's end under the evaluator's success rule; the 'train' step's "
+                    "run is a short demonstration of the trainer, not these experts"}
+
+
+def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
+    """`rpgkit deploy sim` of the committed experts: stand, then each skill they complete, button held."""
+
+    done = ctx.get("done_skills", [])
+    if not done:
+        return {"skipped": "no committed expert completes its clip yet (see trained_experts)"}
+    from rpgkit.motionlib import MotionLib
+
+    durations = {m.skill: m.duration for m in MotionLib.load(ctx["trained_manifest"]).motions}
+    t, events = 1.0, ["  - {at: 0.0, stand: true}"]
+    for skill in done:
+        duration = durations[skill]
+        events += [f"  - {{at: {t:.2f}, hold: {skill}}}", f"  - {{at: {t + duration:.2f}, release: true}}"]
+        t += duration + 1.5
+    script = cfg.out / "trained_combo.yaml"
+    script.write_text(f"duration: {t:.2f}\nevents:\n" + "\n".join(events) + "\n")
+    args = ["deploy", "sim", "--policy", COMMITTED_RUN, "--skills", ",".join(done), "--motions",
+            ctx["trained_manifest"], "--script", script, "--report", cfg.out / "trained_deploy.json"]
+    if cfg.video:
+        args += ["--video", cfg.out / "trained_deploy.mp4"]
+    _rpgkit(*args)
+    report = json.loads((cfg.out / "trained_deploy.json").read_text())
+    return {"skills": done, "report": str(cfg.out / "trained_deploy.json"),
+            **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report}}
+
+
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("sample", step_sample),
     ("pd_playback", step_pd_playback),
@@ -190,6 +262,8 @@ STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("train", step_train),
     ("eval", step_eval),
     ("deploy", step_deploy),
+    ("trained_experts", step_trained_experts),
+    ("trained_deploy", step_trained_deploy),
 )
 
 

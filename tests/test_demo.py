@@ -20,6 +20,16 @@ def test_demo_quick_end_to_end(tmp_path):
     assert s["retarget"]["foot_slide_frac"] <= 0.02 and s["retarget"]["penetration_frac"] == 0.0
     assert s["retarget"]["pos_err_mean_mm"] < 30
     assert set(s["eval"]["tracking"]) == {"punch", "video_punch"}
+    # The committed experts (runs/rpg): quick mode evaluates the clip that ships with the project.
+    trained = s["trained_experts"]["skills"]
+    assert set(trained) == {"sword"}
+    sword = trained["sword"]
+    assert 0.0 < sword["E_gmpbpe_mm"] < 1000.0 and not (sword["done"] and sword["fell"])
+    deployed = s["trained_deploy"]
+    if sword["done"]:
+        assert deployed["skills"] == ["sword"] and isinstance(deployed["falls"], int)
+    else:
+        assert "skipped" in deployed
     for name in ("punch.npz", "human_punch.mp4", "human_punch_clip.npz", "punch_from_video.npz", "tables.md",
                  "deploy.json", "punch_expert.onnx", "run/metrics.csv"):
         assert (out / name).is_file(), name

@@ -50,6 +50,26 @@ def test_expert_run_gives_one_policy_per_skill(expert_run):
         command_source(None, False, None, lib.names)
 
 
+def test_skills_subset_loads_only_those_experts_grounded_as_trained(expert_run, tmp_path):
+    # Only punch's clip is on this machine: --skills punch must not need kick's.
+    (tmp_path / "punch.npz").write_bytes((expert_run / "punch.npz").read_bytes())
+    only_punch = tmp_path / "punch_only.yaml"
+    only_punch.write_text(yaml.safe_dump({"motions": [{"file": "punch.npz", "skill": "punch"}]}))
+    with pytest.raises(RpgkitError, match="kick"):
+        load_skill_library(expert_run, motions=only_punch)
+    lib = load_skill_library(expert_run, motions=only_punch, only=["punch"])
+    assert lib.names == ("punch",)
+    # The caller's clip is grounded like the run's own (config.yaml) clip, as training grounded it.
+    own = load_skill_library(expert_run, only=["punch"]).entries[0].clip.motion
+    passed = lib.entries[0].clip.motion
+    raw = load_motion(expert_run / "punch.npz")
+    assert abs(own.meta["ground_offset_m"]) > 1e-4  # the keyframed punch does need a shift
+    np.testing.assert_allclose(passed.root_pos, own.root_pos, atol=1e-9)
+    assert not np.allclose(passed.root_pos, raw.root_pos)
+    with pytest.raises(RpgkitError, match=r"unknown skill 'sword'; valid skills: \['kick', 'punch'\]"):
+        load_skill_library(expert_run, only=["sword"])
+
+
 class _StillLoco:
     """Locomotion stand-in: hold the default pose (the loop, not the policy, is under test)."""
 

@@ -14,14 +14,18 @@ if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen video (read when mujoco is imported)
 
 
-def _pipeline(policy, motions, locomotion, script, keyboard, gamepad):
+def _pipeline(policy, motions, locomotion, script, keyboard, gamepad, only=None):
     """Skills, the control pipeline over the locomotion slot, and the command source (sim and robot alike)."""
     from rpgkit.deploy.pipeline import ControlPipeline
     from rpgkit.deploy.session import command_source, load_locomotion_slot, load_skill_library
 
-    skills = load_skill_library(policy, motions)
+    skills = load_skill_library(policy, motions, _names(only))
     pipe = ControlPipeline(skills, load_locomotion_slot(locomotion))
     return skills, pipe, command_source(str(script) if script else None, keyboard, gamepad, skills.names)
+
+
+def _names(csv: str | None) -> list[str] | None:
+    return [s.strip() for s in csv.split(",") if s.strip()] if csv else None
 
 
 def register(app: typer.Typer) -> None:
@@ -34,6 +38,7 @@ def register(app: typer.Typer) -> None:
         "Skills: gated bundle (.pt) or gating run folder, expert run folder, or a YAML manifest "
         "{skills: [{name, motion, policy}]}."
     )
+    skills_help = "Comma-separated skills of --policy to offer (default: all); an expert run then loads only these."
     loco_help = (
         "Locomotion policy: 'stand' (rpgkit's own stand policy), an rpgkit .pt / locomotion .onnx, "
         "or ASAP's dec_loco_g1_29dof.onnx."
@@ -42,6 +47,7 @@ def register(app: typer.Typer) -> None:
     @deploy_app.command("sim")
     def sim(
         policy: str = typer.Option(..., help=policy_help),
+        only: str = typer.Option(None, "--skills", help=skills_help),
         locomotion: str = typer.Option("stand", help=loco_help),
         script: Path = typer.Option(None, help="Timeline YAML (time -> command), e.g. datasets/samples/combo.yaml."),
         keyboard: bool = typer.Option(False, help="Keys 1..9 hold skills, wasd/qe walk, x e-stop (terminal)."),
@@ -65,7 +71,7 @@ def register(app: typer.Typer) -> None:
 
             check_deploy_sim_args([Path(policy), motions, script, Path(locomotion)], video, report, plot, duration,
                                   video_fps)
-            skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)
+            skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad, only)
             show = viewer if viewer is not None else (bool(os.environ.get("DISPLAY")) and video is None)
             rep = run_sim(
                 pipe,
@@ -112,6 +118,7 @@ def register(app: typer.Typer) -> None:
     @deploy_app.command("robot")
     def robot(
         policy: str = typer.Option(..., help=policy_help),
+        only: str = typer.Option(None, "--skills", help=skills_help),
         locomotion: str = typer.Option("stand", help=loco_help),
         interface: str = typer.Option("eth0", help="Network interface wired to the G1."),
         dry_run: bool = typer.Option(True, help="Compute and check every command but send nothing."),
@@ -127,7 +134,7 @@ def register(app: typer.Typer) -> None:
             from rpgkit.deploy.driver import run_robot
             from rpgkit.robot import load_robot
 
-            skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad)
+            skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad, only)
             r = load_robot("g1_23dof")
             dds = DryRunDds(standing_q=standing_lowstate(r, 0.0).q) if dry_run else UnitreeSdk2Dds(interface)
             seen = run_robot(pipe, RobotBridge(r, dds), source, duration=duration)

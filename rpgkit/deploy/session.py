@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,17 +17,29 @@ from rpgkit.atomic import atomic_path, write_text_atomic
 from rpgkit.deploy import commands as C
 from rpgkit.deploy.driver import SessionReport
 from rpgkit.deploy.pipeline import SkillEntry, SkillLibrary
-from rpgkit.errors import RpgkitError
+from rpgkit.errors import RpgkitError, UnknownNameError
 from rpgkit.policy.checkpoint import folder_checkpoint
 from rpgkit.policy.locomotion import load_locomotion
 from rpgkit.policy.tracking_policy import load_tracking_policy
 from rpgkit.tracking.reference import ReferenceClip
 
 
-def load_skill_library(spec: str | os.PathLike, motions: str | os.PathLike | None = None) -> SkillLibrary:
+def load_skill_library(spec: str | os.PathLike, motions: str | os.PathLike | None = None,
+                       only: Sequence[str] | None = None) -> SkillLibrary:
     """Skills from a gated bundle / gating run folder (one policy, ``c_t`` per skill), an expert run
     folder (one expert per skill; ``motions`` or the run's stored ``motions``) or a YAML manifest
-    ``{skills: [{name, motion, policy}]}``."""
+    ``{skills: [{name, motion, policy}]}``. ``only`` keeps these skills (an expert run then loads just
+    their experts, so the other skills' clips need not be on the machine)."""
+    return _select(_load_skill_library(spec, motions, only), only)
+
+
+def _select(library: SkillLibrary, only: Sequence[str] | None) -> SkillLibrary:
+    if not only:
+        return library
+    return SkillLibrary(tuple(library.get(name) for name in only))  # get() lists the valid names
+
+
+def _load_skill_library(spec, motions, only) -> SkillLibrary:
     path = Path(spec)
     if path.suffix in (".yaml", ".yml") and path.is_file():
         return SkillLibrary.from_manifest(path)
@@ -34,14 +47,19 @@ def load_skill_library(spec: str | os.PathLike, motions: str | os.PathLike | Non
         experts = sorted(p for p in (path / "experts").iterdir() if folder_checkpoint(p) is not None)
         if not experts:
             raise RpgkitError(f"{path}/experts: no <skill>/latest.pt or policy.pt checkpoints")
+        if only:
+            unknown = [s for s in only if s not in {d.name for d in experts}]
+            if unknown:
+                raise UnknownNameError("skill", unknown[0], tuple(d.name for d in experts))
+            experts = [d for d in experts if d.name in only]
         entries = []
         for d in experts:
-            tp = load_tracking_policy(folder_checkpoint(d), motions=motions)
+            tp = load_tracking_policy(folder_checkpoint(d), motions=motions, ground_motions=True)
             m = tp.lib.motions[tp.motion_of_skill[0]]
             entries.append(SkillEntry(tp.skills[0], tp, 0, ReferenceClip(m, name=tp.skills[0])))
         return SkillLibrary(tuple(entries))
     if path.is_file() or path.is_dir():
-        tp = load_tracking_policy(path, motions=motions)
+        tp = load_tracking_policy(path, motions=motions, ground_motions=True)
         clips = [ReferenceClip(tp.lib.motions[tp.motion_of_skill[i]], name=s) for i, s in enumerate(tp.skills)]
         return SkillLibrary.from_gated(tp, tp.skills, clips)
     raise RpgkitError(

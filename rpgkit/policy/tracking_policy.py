@@ -183,11 +183,13 @@ def _with_default(robot, default_joint_pos):
     return replace(robot, default_joint_pos=np.asarray(default_joint_pos, dtype=np.float64), _cache={})
 
 
-def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolicy:
+def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: bool = False) -> TrackingPolicy:
     """A :class:`TrackingPolicy` from a gated bundle or an expert checkpoint (file or folder).
 
     Expert checkpoints do not store their clip: pass ``motions`` (manifest/folder/file or RobotMotion
     list) or keep the expert run's ``config.yaml`` with a ``motions`` entry next to ``experts/``.
+    The run's own clips are grounded as training grounded them; ``ground_motions`` does the same to
+    the caller's ``motions`` (raw files, e.g. ``deploy --motions``).
     """
     path = Path(path)
     f = path
@@ -216,17 +218,18 @@ def load_tracking_policy(path: str | os.PathLike, motions=None) -> TrackingPolic
         )
     ck = load_expert_checkpoint(f)
     expert = ExpertPolicy(ck)
-    ground = False
-    if motions is None:
-        for cfg_path in (f.parent.parent.parent / "config.yaml", f.parent.parent / "config.yaml"):
-            if cfg_path.is_file():
-                run = yaml.safe_load(cfg_path.read_text()) or {}
-                motions = run.get("motions")
-                if motions:
-                    motions = resolve_stored(motions, cfg_path.parent)  # stored relative to the run
-                    # The clips as the expert was trained on them: grounded like rpgkit train grounds them.
-                    ground = bool(((run.get("config") or {}).get("env") or {}).get("ground_reference", True))
-                    break
+    # The clips as the expert was trained on them: grounded like `rpgkit train` grounds them (its default).
+    # A caller's clips are taken as they are (the evaluator's are already prepared) unless ground_motions.
+    ground, from_run = True, motions is None
+    for cfg_path in (f.parent.parent.parent / "config.yaml", f.parent.parent / "config.yaml"):
+        if cfg_path.is_file():
+            run = yaml.safe_load(cfg_path.read_text()) or {}
+            ground = bool(((run.get("config") or {}).get("env") or {}).get("ground_reference", True))
+            if run.get("motions"):
+                if from_run:
+                    motions = resolve_stored(run["motions"], cfg_path.parent)  # stored relative to the run
+                break
+    ground = ground and (from_run or ground_motions)
     if motions is None:
         raise RpgkitError(
             f"{f}: expert {expert.skill!r} needs its reference motion; pass motions=... "
