@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 from scipy.optimize import lsq_linear
+from scipy.spatial.transform import Rotation
 
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib.ground import ground_level
@@ -95,27 +96,9 @@ def _rz(yaw: float) -> np.ndarray:
 
 
 def _log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector of a 3x3 rotation matrix."""
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = np.linalg.norm(w) / 2
-    c = np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)
-    ang = np.arctan2(s, c)
-    if s < 1e-9:
-        if c > 0:
-            return w / 2
-        # 180 degrees: axis from the symmetric part
-        M = (R + np.eye(3)) / 2
-        axis = M[np.argmax(np.diag(M))]
-        return np.pi * axis / np.linalg.norm(axis)
-    return w * (ang / (2 * s))
-
-
-def _exp(v: np.ndarray) -> np.ndarray:
-    th = np.linalg.norm(v)
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    if th < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K)
+    """Rotation vector(s) of 3x3 rotation matrices (..., 3, 3)."""
+    R = np.asarray(R)
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(R.shape[:-1])
 
 
 def _min_jerk(u: np.ndarray) -> np.ndarray:
@@ -301,8 +284,7 @@ def foot_targets(pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, ground: 
             # to the touch-down pin (a plain slerp between the pins would flatten a kicking foot).
             C1, C2 = R1 @ rot[lo, i].T, R2 @ rot[td, i].T
             w = _log(C1.T @ C2)
-            for k, tk in enumerate(t):
-                tR[tk, i] = C1 @ _exp(w * s[k, 0]) @ rot[tk, i]
+            tR[t, i] = C1 @ Rotation.from_rotvec(w * s[:, :1]).as_matrix() @ rot[t, i]
     return tp, tR
 
 
@@ -398,8 +380,7 @@ def clean_feet(m: RobotMotion, cfg: FootCleanConfig | None = None) -> tuple[Robo
     pos2, rot2 = legs.foot_poses(m.root_pos, m.root_quat, q)
     tilt_in = np.degrees(np.arccos(np.clip(rot[:, :, 2, 2], -1, 1)))
     tilt_out = np.degrees(np.arccos(np.clip(rot2[:, :, 2, 2], -1, 1)))
-    off_flat = np.degrees([[np.linalg.norm(_log(flat_R[t, i] @ rot2[t, i].T)) for i in range(2)]
-                           for t in range(m.num_frames)])
+    off_flat = np.degrees(np.linalg.norm(_log(flat_R @ np.swapaxes(rot2, -1, -2)), axis=-1))
     swings = [max(0, len(runs(contact[:, i])) - 1) for i in range(2)]
     leg_cols = np.concatenate(legs.leg)
     leg_names = tuple(names[j] for j in leg_cols)
