@@ -109,7 +109,8 @@ def test_the_evaluator_scores_against_the_clip_the_manifest_asks_for(tmp_path):
     np.testing.assert_array_equal(clean.joint_pos, lib.motions[0].joint_pos)
     raw = load_skill_motions(load_skills(_manifest(tmp_path, "raw")), ground=False)[0]
     assert np.abs(clean.joint_pos - raw.joint_pos).max() > 1e-3  # the legs were re-solved
-    with pytest.raises(RpgkitError, match=r"motions\[0\]\.feet: unknown value 'pinned'; valid: \['raw', 'clean'\]"):
+    bad_feet = r"field 'motions\[0\]\.feet': unknown value 'pinned'; valid: \['raw', 'clean'\]"
+    with pytest.raises(RpgkitError, match=bad_feet):
         load_skills(_manifest(tmp_path, "pinned"))
 
 

@@ -238,6 +238,29 @@ def test_manifest(tmp_path):
         MotionLib.load(tmp_path / "missing.yaml")
 
 
+def test_train_and_eval_read_a_manifest_alike(tmp_path):
+    """One reader (rpgkit.motionlib.manifest): the evaluator's skills are the motion library's, and both
+    refuse the same bad entries (the evaluator used to accept unknown keys silently)."""
+    from rpgkit.eval.evaluate import load_skills
+    from rpgkit.motionlib.manifest import ManifestEntry, read_manifest
+
+    make_motion(skill="a").save(tmp_path / "m" / "one.npz")
+    make_motion(T=5, skill="b").save(tmp_path / "m" / "two.npz")
+    (tmp_path / "train.yaml").write_text("motions:\n  - {file: m/one.npz, skill: punch, name: p1}\n"
+                                         "  - {file: m/two.npz, skill: kick}\n")
+    (tmp_path / "eval.yaml").write_text("skills:\n  - {name: punch, motion: m/one.npz}\n"
+                                        "  - {name: kick, motion: m/two.npz}\n")
+    one, two = (tmp_path / "m" / "one.npz").resolve(), (tmp_path / "m" / "two.npz").resolve()
+    assert read_manifest(tmp_path / "train.yaml") == [ManifestEntry(one, "punch", "p1"), ManifestEntry(two, "kick")]
+    assert [(e.file, e.skill) for e in read_manifest(tmp_path / "eval.yaml")] == [(one, "punch"), (two, "kick")]
+    for spelling in ("train.yaml", "eval.yaml"):
+        assert [s.name for s in load_skills(tmp_path / spelling)] == MotionLib.load(tmp_path / spelling).skills
+    (tmp_path / "bad.yaml").write_text("skills:\n  - {name: punch, motoin: m/one.npz}\n")
+    for load in (load_skills, MotionLib.load):
+        with pytest.raises(MotionFormatError, match=r"field 'skills\[0\]': expected \{motion: ..., name: ...\}"):
+            load(tmp_path / "bad.yaml")
+
+
 # ---------------------------------------------------------------- schedulers
 
 def _sigma(p: float, n: int) -> float:

@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from rpgkit.atomic import write_text_atomic
 from rpgkit.errors import RpgkitError
@@ -26,15 +24,15 @@ from rpgkit.eval.plots import plot_gating, plot_tracking
 from rpgkit.eval.sim2sim import Sim2SimConfig
 from rpgkit.eval.trials import Trial, TrialPool, TrialRunner, default_workers, plan_trials
 from rpgkit.eval.video import RolloutVideo
-from rpgkit.motionlib.feet import FEET_MODES, apply_feet_mode
+from rpgkit.motionlib.feet import apply_feet_mode
 from rpgkit.motionlib.ground import grounded
+from rpgkit.motionlib.manifest import MANIFEST_SUFFIXES, read_manifest
 from rpgkit.policy.interface import Policy, PolicyInput, PolicyOutput, SwitchingPolicy
 from rpgkit.policy.loader import load_policy
 from rpgkit.robot import g1
 from rpgkit.tracking.reference import ReferenceClip, load_reference
 
 MOTION_SUFFIXES = (".npz", ".pkl", ".csv")
-MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
 
 
 @dataclass(frozen=True)
@@ -58,10 +56,9 @@ def skill_name_from_path(path: Path) -> str:
 def load_skills(spec: str | Path) -> list[Skill]:
     """Skills from a motion file, a folder of motion files (sorted), or a manifest.
 
-    A manifest (YAML or JSON) is the project's ``{motions: [{file: path, skill: kick}, ...]}`` (as for
-    ``rpgkit train``) or ``{skills: [{name: kick, motion: path}, ...]}``; environment variables
-    in paths are expanded (``${RPGKIT_DATA}/asap/g1/...``) and relative paths are resolved against the
-    manifest's folder. The order is the manifest order.
+    A manifest (YAML or JSON) is read as ``rpgkit train`` reads it (:mod:`rpgkit.motionlib.manifest`:
+    ``{motions: [{file, skill, feet}]}`` or ``{skills: [{name, motion, feet}]}``); the order is the
+    manifest order.
     """
     path = Path(spec)
     if path.is_dir():
@@ -75,30 +72,7 @@ def load_skills(spec: str | Path) -> list[Skill]:
         return [Skill(skill_name_from_path(path), path)]
     if path.suffix not in MANIFEST_SUFFIXES:
         raise RpgkitError(f"{path}: unsupported --motions file; expected {MOTION_SUFFIXES + MANIFEST_SUFFIXES}")
-    try:
-        doc = yaml.safe_load(path.read_text())  # JSON is YAML
-    except yaml.YAMLError as exc:
-        raise RpgkitError(f"{path}: not valid YAML/JSON ({exc})") from None
-    # The project's manifest (``motions: [{file, skill}]``, as ``rpgkit train``) or ``skills: [{name, motion}]``.
-    key, file_key, name_key = ("motions", "file", "skill") if isinstance(doc, dict) and "motions" in doc \
-        else ("skills", "motion", "name")
-    entries = doc.get(key) if isinstance(doc, dict) else None
-    if not isinstance(entries, list) or not entries:
-        raise RpgkitError(f"{path}: expected a non-empty list 'motions: [{{file, skill}}]' "
-                          "(or 'skills: [{name, motion}]')")
-    skills = []
-    for i, e in enumerate(entries):
-        e = {file_key: e} if isinstance(e, str) else e
-        if not isinstance(e, dict) or file_key not in e:
-            raise RpgkitError(f"{path}: {key}[{i}] needs a '{file_key}' path (and optionally a '{name_key}')")
-        p = Path(os.path.expandvars(str(e[file_key])))
-        p = p if p.is_absolute() else path.parent / p
-        if not p.is_file():
-            raise RpgkitError(f"{path}: {key}[{i}].{file_key} {p} not found")
-        feet = str(e.get("feet", "raw"))
-        if feet not in FEET_MODES:
-            raise RpgkitError(f"{path}: {key}[{i}].feet: unknown value {feet!r}; valid: {list(FEET_MODES)}")
-        skills.append(Skill(str(e.get(name_key) or e.get("name") or skill_name_from_path(p)), p, feet))
+    skills = [Skill(e.skill or e.name or skill_name_from_path(e.file), e.file, e.feet) for e in read_manifest(path)]
     names = [s.name for s in skills]
     if len(set(names)) != len(names):
         raise RpgkitError(f"{path}: skill names must be unique, got {names}")

@@ -24,9 +24,9 @@ from scipy.spatial.transform import Rotation
 
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib.ground import ground_level
+from rpgkit.motionlib.manifest import FEET_MODES
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 
-FEET_MODES = ("raw", "clean")
 SIDES = ("left", "right")
 # IK error weights (x, y, z, rotation): pass 1 holds the stance foot's position and lets flatness give
 # way (a soft height would sink the foot into the floor); in pass 2 a swing foot's orientation gives way.

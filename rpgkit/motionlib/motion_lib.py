@@ -370,45 +370,17 @@ def _collect(source, robot: str) -> list[RobotMotion]:
 
 
 def _read_manifest(path: Path) -> list[RobotMotion]:
-    """``motions: [{file: ..., skill: ...}]`` (or plain file strings), paths relative to the manifest.
-
-    An entry's ``feet: clean`` removes foot skating at load (:func:`rpgkit.motionlib.feet.clean_feet`);
-    ``feet: raw`` (the default) keeps the clip as stored.
-    """
-    import yaml
-
-    from rpgkit.motionlib.feet import apply_feet_mode, check_feet_mode
+    """The clips of a manifest (:mod:`rpgkit.motionlib.manifest`), each as its entry asks: named after
+    its ``skill``, its sliding feet removed at load with ``feet: clean``
+    (:func:`rpgkit.motionlib.feet.clean_feet`)."""
+    from rpgkit.motionlib.feet import apply_feet_mode
     from rpgkit.motionlib.io import import_motions
+    from rpgkit.motionlib.manifest import read_manifest
 
-    if not path.is_file():
-        raise MotionFormatError(path, None, "file not found")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise MotionFormatError(path, None, f"not valid YAML ({exc})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("motions"), list) or not doc["motions"]:
-        raise MotionFormatError(path, "motions", "expected a non-empty list `motions: [{file: ..., skill: ...}]`")
     out = []
-    for i, entry in enumerate(doc["motions"]):
-        entry = {"file": entry} if isinstance(entry, str) else entry
-        if not isinstance(entry, dict) or "file" not in entry:
-            raise MotionFormatError(path, f"motions[{i}]", "expected {file: ..., skill: ...}")
-        unknown = sorted(set(entry) - {"file", "skill", "name", "feet"})
-        if unknown:
-            raise MotionFormatError(path, f"motions[{i}]",
-                                    f"unknown keys {unknown}; valid: ['file', 'skill', 'name', 'feet']")
-        feet = str(entry.get("feet", "raw"))
-        check_feet_mode(feet, path, f"motions[{i}].feet")
-        raw = str(entry["file"])
-        if "RPGKIT_DATA" in raw and "RPGKIT_DATA" not in os.environ:
-            raise MotionFormatError(path, f"motions[{i}].file",
-                                    f"{raw!r} uses $RPGKIT_DATA, which is not set (point it at the real-data folder)")
-        # Environment variables (e.g. ${RPGKIT_DATA}) expand; relative paths are relative to the manifest.
-        f = (path.parent / os.path.expandvars(raw)).resolve()
-        if not f.is_file():
-            raise MotionFormatError(path, f"motions[{i}].file", f"{f} not found")
-        for m in import_motions(f):
-            meta = dict(m.meta, name=entry["name"]) if "name" in entry else m.meta
-            m = replace(m, skill=str(entry.get("skill") or m.skill), meta=meta)
-            out.append(apply_feet_mode(m, feet, path, f"motions[{i}].feet"))
+    for i, entry in enumerate(read_manifest(path)):
+        for m in import_motions(entry.file):
+            meta = dict(m.meta, name=entry.name) if entry.name else m.meta
+            m = replace(m, skill=entry.skill or m.skill, meta=meta)
+            out.append(apply_feet_mode(m, entry.feet, path, f"motions[{i}].feet"))
     return out
