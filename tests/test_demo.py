@@ -24,12 +24,9 @@ def test_demo_quick_end_to_end(tmp_path):
     trained = s["trained_experts"]["skills"]
     assert set(trained) == {"sword"}
     sword = trained["sword"]
-    assert 0.0 < sword["E_gmpbpe_mm"] < 1000.0 and not (sword["done"] and sword["fell"])
-    deployed = s["trained_deploy"]
-    if sword["done"]:
-        assert deployed["skills"] == ["sword"] and isinstance(deployed["falls"], int)
-    else:
-        assert "skipped" in deployed
+    # The committed sword expert (phase 5, iteration 696) tracks its clip to the end and plays it in deploy.
+    assert sword["done"] and not sword["fell"] and sword["E_gmpbpe_mm"] < 120.0
+    assert s["trained_deploy"]["skills"] == ["sword"] and s["trained_deploy"]["falls"] == 0
     for name in ("punch.npz", "human_punch.mp4", "human_punch_clip.npz", "punch_from_video.npz", "tables.md",
                  "deploy.json", "punch_expert.onnx", "run/metrics.csv"):
         assert (out / name).is_file(), name

@@ -1,8 +1,8 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 3000
-  seed: 0
+  iterations: 5000
+  seed: 5
   device: cpu
   sim_backend: cpu
   save_interval: 10
@@ -155,7 +155,9 @@ config:
     max_grad_norm: 1.0
     schedule: adaptive
     desired_kl: 0.01
+    critic_learning_rate: 0.001
     overlap: true
+    overlap_ratio: start
     fused_adam: true
     mixed_precision: false
 skills:
@@ -164,4 +166,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: f83af32
+git_revision: 06c57ee-dirty
