@@ -1,8 +1,8 @@
 # Ablation K (docs/training.md, "the jump stands still"): the phase-5 jump expert (runs/rpg, iteration 696)
-# alone on its cleaned clip, 64 worlds, serial (one core), 1.01 M env steps, seed 1;
+# alone on its cleaned clip, 64 worlds, serial (one core), 1.01 M and 2.03 M env steps, seed 1;
 # the control: train_rpg_p5.yaml's settings, serial (no overlap).
 #   rpgkit train experts --motions datasets/manifests/rpg_jump_clean.yaml --config benchmarks/ablations/jump_control.yaml \
-#       --out runs/abl_jump_control --iterations 165 --seed 1
+#       --out runs/abl_jump_control --iterations 165 --seed 1  # then --resume --iterations 165 (2.03 M)
 num_envs: 64
 torch_threads: 1
 save_interval: 50
