@@ -22,6 +22,8 @@ from rich.console import Console
 
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import RobotMotion, load_motion
+from rpgkit.motionlib.io import import_motion
+from rpgkit.motionlib.manifest import ManifestEntry, read_manifest
 
 SAMPLES = Path(__file__).resolve().parents[1] / "datasets" / "samples"
 console = Console()
@@ -185,17 +187,13 @@ COMMITTED_RUN = REPO / "runs" / "rpg"
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
 
 
-def _available_clips(quick: bool) -> list[dict]:
-    """The committed run's manifest entries whose files are on this machine, with absolute paths. The sword
-    clip ships with the project; jump, punch and kick live in the team's data folder (ASAP, PBHC).
-    ``quick`` keeps the first available one."""
-    import yaml
-
-    entries = yaml.safe_load(COMMITTED_MANIFEST.read_text())["motions"]
-    found = [{**e, "file": str((COMMITTED_MANIFEST.parent / e["file"]).resolve())} for e in entries]
-    found = [e for e in found if Path(e["file"]).is_file()]
+def _available_clips(quick: bool) -> list[ManifestEntry]:
+    """The committed run's manifest entries whose files are on this machine. The sword clip ships with the
+    project; jump, punch and kick live in the team's data folder (ASAP, PBHC). ``quick`` keeps the first
+    available one."""
+    found = read_manifest(COMMITTED_MANIFEST, skip_missing=True)
     if quick:  # a clip that ships with the project first (the sword), then any
-        found = sorted(found, key=lambda e: not Path(e["file"]).is_relative_to(REPO))[:1]
+        found = sorted(found, key=lambda e: not e.file.is_relative_to(REPO))[:1]
     return found
 
 
@@ -209,9 +207,11 @@ def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
     if not clips:
         return {"skipped": f"none of the clips of {COMMITTED_MANIFEST} is on this machine"}
     manifest = cfg.out / "trained_skills.yaml"
-    manifest.write_text(yaml.safe_dump({"motions": clips}, sort_keys=False))
+    entries = [{"file": str(c.file), "skill": c.skill, "feet": c.feet} for c in clips]
+    manifest.write_text(yaml.safe_dump({"motions": entries}, sort_keys=False))
     ctx["trained_manifest"] = manifest
-    policies = ",".join(str(COMMITTED_RUN / "experts" / c["skill"] / "latest.pt") for c in clips)
+    ctx["durations"] = {c.skill: import_motion(c.file).duration for c in clips}  # cleaning keeps the frames
+    policies = ",".join(str(COMMITTED_RUN / "experts" / c.skill / "latest.pt") for c in clips)
     args = ["eval", "--table", "tracking", "--method", f"rpg={policies}", "--motions", manifest,
             "--json", cfg.out / "trained_tables.json", "--md", cfg.out / "trained_tables.md"]
     if cfg.video:
@@ -228,13 +228,10 @@ def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
 
 def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
     """`rpgkit deploy sim` of the committed experts: stand, then each skill they complete, button held."""
-
     done = ctx.get("done_skills", [])
     if not done:
         return {"skipped": "no committed expert completes its clip yet (see trained_experts)"}
-    from rpgkit.motionlib import MotionLib
-
-    durations = {m.skill: m.duration for m in MotionLib.load(ctx["trained_manifest"]).motions}
+    durations = ctx["durations"]
     t, events = 1.0, ["  - {at: 0.0, stand: true}"]
     for skill in done:
         duration = durations[skill]

@@ -253,6 +253,11 @@ def test_train_and_eval_read_a_manifest_alike(tmp_path):
     one, two = (tmp_path / "m" / "one.npz").resolve(), (tmp_path / "m" / "two.npz").resolve()
     assert read_manifest(tmp_path / "train.yaml") == [ManifestEntry(one, "punch", "p1"), ManifestEntry(two, "kick")]
     assert [(e.file, e.skill) for e in read_manifest(tmp_path / "eval.yaml")] == [(one, "punch"), (two, "kick")]
+    (tmp_path / "partial.yaml").write_text("motions:\n  - {file: m/gone.npz, skill: jump}\n"
+                                           "  - {file: m/two.npz, skill: kick}\n")
+    with pytest.raises(MotionFormatError, match=r"motions\[0\]\.file.*gone.npz not found"):
+        read_manifest(tmp_path / "partial.yaml")
+    assert read_manifest(tmp_path / "partial.yaml", skip_missing=True) == [ManifestEntry(two, "kick")]
     for spelling in ("train.yaml", "eval.yaml"):
         assert [s.name for s in load_skills(tmp_path / spelling)] == MotionLib.load(tmp_path / spelling).skills
     (tmp_path / "bad.yaml").write_text("skills:\n  - {name: punch, motoin: m/one.npz}\n")

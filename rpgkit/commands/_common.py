@@ -47,3 +47,8 @@ def user_errors():
             raise
         error_line(os_error_message(exc))
         raise typer.Exit(code=2) from None
+
+
+def skill_list(text: str | None) -> list[str] | None:
+    """``--skills a,b`` as names (``None`` when the option is not given)."""
+    return [s.strip() for s in text.split(",")] if text else None

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from rpgkit.commands._checks import check_deploy_sim_args, check_export_args
-from rpgkit.commands._common import user_errors
+from rpgkit.commands._common import skill_list, user_errors
 
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen video (read when mujoco is imported)
@@ -19,13 +19,9 @@ def _pipeline(policy, motions, locomotion, script, keyboard, gamepad, only=None)
     from rpgkit.deploy.pipeline import ControlPipeline
     from rpgkit.deploy.session import command_source, load_locomotion_slot, load_skill_library
 
-    skills = load_skill_library(policy, motions, _names(only))
+    skills = load_skill_library(policy, motions, skill_list(only))
     pipe = ControlPipeline(skills, load_locomotion_slot(locomotion))
     return skills, pipe, command_source(str(script) if script else None, keyboard, gamepad, skills.names)
-
-
-def _names(csv: str | None) -> list[str] | None:
-    return [s.strip() for s in csv.split(",") if s.strip()] if csv else None
 
 
 def register(app: typer.Typer) -> None:

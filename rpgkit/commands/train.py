@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from rpgkit.commands._checks import check_train_args
-from rpgkit.commands._common import user_errors
+from rpgkit.commands._common import skill_list, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -88,7 +88,7 @@ def register(app: typer.Typer) -> None:
             changes = {k: v for k, v in dict(num_envs=num_envs, iterations=iterations, seed=seed).items()
                        if v is not None}
             cfg = GatingConfig.from_dict({**cfg.to_dict(), **changes})
-            chosen = [s.strip() for s in skills.split(",")] if skills else None
+            chosen = skill_list(skills)
             runner = train_gating(experts, out, cfg, motions=motions, skills=chosen, resume=resume)
             typer.echo(f"trained the gate over {len(runner.policy.skills)} experts ({', '.join(runner.policy.skills)}) "
                        f"for {runner.iteration} iterations, {runner.env_steps} env steps in {runner.wall_s:.0f} s; "

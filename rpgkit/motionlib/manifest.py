@@ -41,9 +41,10 @@ class ManifestEntry:
     feet: str = "raw"
 
 
-def read_manifest(path: str | os.PathLike) -> list[ManifestEntry]:
+def read_manifest(path: str | os.PathLike, skip_missing: bool = False) -> list[ManifestEntry]:
     """The entries of a manifest, in file order; a bad file raises :class:`MotionFormatError` naming the
-    file and the field (``motions[2].file``)."""
+    file and the field (``motions[2].file``). ``skip_missing`` leaves out entries whose clip file is not
+    on this machine instead (e.g. third-party data that was not installed)."""
     import yaml
 
     path = Path(path)
@@ -77,6 +78,8 @@ def read_manifest(path: str | os.PathLike) -> list[ManifestEntry]:
                                     f"{raw!r} uses $RPGKIT_DATA, which is not set (point it at the real-data folder)")
         f = (path.parent / os.path.expandvars(raw)).resolve()
         if not f.is_file():
+            if skip_missing:
+                continue
             raise MotionFormatError(path, f"{where}.{file_key}", f"{f} not found")
         skill = item.get(name_key)
         name = item.get("name") if key == "motions" else None

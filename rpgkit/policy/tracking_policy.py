@@ -222,7 +222,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
     # A caller's clips are taken as they are (the evaluator's are already prepared) unless ground_motions.
     ground, from_run = True, motions is None
     for cfg_path in (f.parent.parent.parent / "config.yaml", f.parent.parent / "config.yaml"):
-        if cfg_path.is_file():
+        if (from_run or ground_motions) and cfg_path.is_file():
             run = yaml.safe_load(cfg_path.read_text()) or {}
             ground = bool(((run.get("config") or {}).get("env") or {}).get("ground_reference", True))
             if run.get("motions"):
