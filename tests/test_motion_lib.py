@@ -258,8 +258,11 @@ def test_train_and_eval_read_a_manifest_alike(tmp_path):
     with pytest.raises(MotionFormatError, match=r"motions\[0\]\.file.*gone.npz not found"):
         read_manifest(tmp_path / "partial.yaml")
     assert read_manifest(tmp_path / "partial.yaml", skip_missing=True) == [ManifestEntry(two, "kick")]
-    for spelling in ("train.yaml", "eval.yaml"):
+    # JSON is YAML: both read a .json manifest too (the motion library used to take only .yaml/.yml)
+    (tmp_path / "train.json").write_text('{"motions": [{"file": "m/one.npz", "skill": "punch"}, {"file": "m/two.npz", "skill": "kick"}]}')
+    for spelling in ("train.yaml", "eval.yaml", "train.json"):
         assert [s.name for s in load_skills(tmp_path / spelling)] == MotionLib.load(tmp_path / spelling).skills
+    assert MotionLib.load(tmp_path / "train.json").skills == ["punch", "kick"]
     (tmp_path / "bad.yaml").write_text("skills:\n  - {name: punch, motoin: m/one.npz}\n")
     for load in (load_skills, MotionLib.load):
         with pytest.raises(MotionFormatError, match=r"field 'skills\[0\]': expected \{motion: ..., name: ...\}"):

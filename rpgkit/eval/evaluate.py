@@ -26,13 +26,11 @@ from rpgkit.eval.trials import Trial, TrialPool, TrialRunner, default_workers, p
 from rpgkit.eval.video import RolloutVideo
 from rpgkit.motionlib.feet import apply_feet_mode
 from rpgkit.motionlib.ground import grounded
-from rpgkit.motionlib.manifest import MANIFEST_SUFFIXES, read_manifest
+from rpgkit.motionlib.manifest import MANIFEST_SUFFIXES, MOTION_SUFFIXES, read_manifest
 from rpgkit.policy.interface import Policy, PolicyInput, PolicyOutput, SwitchingPolicy
 from rpgkit.policy.loader import load_policy
 from rpgkit.robot import g1
 from rpgkit.tracking.reference import ReferenceClip, load_reference
-
-MOTION_SUFFIXES = (".npz", ".pkl", ".csv")
 
 
 @dataclass(frozen=True)

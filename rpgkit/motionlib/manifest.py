@@ -21,6 +21,7 @@ from pathlib import Path
 from rpgkit.errors import MotionFormatError
 
 MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")  # JSON is YAML
+MOTION_SUFFIXES = (".npz", ".pkl", ".csv")  # clip files a folder or a manifest entry may name
 FEET_MODES = ("raw", "clean")
 
 # spelling -> (its file key, its name key, the keys an entry may carry)
@@ -87,4 +88,4 @@ def read_manifest(path: str | os.PathLike, skip_missing: bool = False) -> list[M
     return entries
 
 
-__all__ = ["FEET_MODES", "MANIFEST_SUFFIXES", "ManifestEntry", "read_manifest"]
+__all__ = ["FEET_MODES", "MANIFEST_SUFFIXES", "MOTION_SUFFIXES", "ManifestEntry", "read_manifest"]

@@ -29,11 +29,11 @@ import torch.nn.functional as F
 
 from rpgkit.errors import MotionFormatError, RpgkitError, UnknownNameError
 from rpgkit.motionlib.derive import angular_velocity, foot_contact, linear_velocity
+from rpgkit.motionlib.manifest import MANIFEST_SUFFIXES, MOTION_SUFFIXES
 from rpgkit.motionlib.schema import RobotMotion, reorder_joints
 from rpgkit.robot import g1
 
 END_MODES = ("clamp", "loop")
-MOTION_SUFFIXES = (".npz", ".pkl", ".csv")
 
 
 @dataclass(frozen=True)
@@ -360,7 +360,7 @@ def _collect(source, robot: str) -> list[RobotMotion]:
             if not files:
                 raise MotionFormatError(path, None, f"folder has no motion files ({', '.join(MOTION_SUFFIXES)})")
             return [m for f in _progress(files, f"reading {path}") for m in import_motions(f)]
-        if path.suffix.lower() in (".yaml", ".yml"):
+        if path.suffix.lower() in MANIFEST_SUFFIXES:
             return _read_manifest(path)
         return import_motions(path)
     out: list[RobotMotion] = []
