@@ -137,6 +137,27 @@ def test_init_from_a_run_folder_starts_each_skill_from_its_own_expert(tmp_path):
         train_experts(SAMPLE, tmp_path / "bad", cfg.replace(init_from=str(tmp_path / "other_run")), log=False)
 
 
+def test_init_from_skills_grafts_one_skill_from_another_run(tmp_path):
+    """init_from_skills overrides init_from for the skills it names (a single-clip ablation's expert
+    grafted into a multi-skill run); an unknown skill lists the run's skills."""
+    cfg = tiny_cfg()
+    a = train_experts(two_skill_lib().motions, tmp_path / "a", cfg.replace(iterations=1), log=False)
+    b = train_experts(two_skill_lib().motions, tmp_path / "b", cfg.replace(iterations=1, seed=7), log=False)
+    init = cfg.replace(iterations=0, init_from=str(tmp_path / "a"), init_from_skills={"punch_copy": str(tmp_path / "b")})
+    dst = train_experts(two_skill_lib().motions, tmp_path / "dst", init, log=False)
+    assert dst.skills == ["punch", "punch_copy"]
+    obs = dst.env.get_observations()
+    torch.testing.assert_close(dst.algs[0].actor(obs), a.algs[0].actor(obs))
+    torch.testing.assert_close(dst.algs[1].actor(obs), b.algs[1].actor(obs))
+    assert not torch.allclose(a.algs[1].actor(obs), b.algs[1].actor(obs))  # the two sources differ
+    bad = cfg.replace(init_from=str(tmp_path / "a"), init_from_skills={"kick": str(tmp_path / "b")})
+    with pytest.raises(RpgkitError, match=r"init_from_skills: unknown skills \['kick'\]; this run's skills: \['punch', 'punch_copy'\]"):
+        train_experts(two_skill_lib().motions, tmp_path / "bad", bad, log=False)
+    partial = cfg.replace(init_from_skills={"punch": str(tmp_path / "b")})
+    with pytest.raises(RpgkitError, match=r"names no source for \['punch_copy'\] and init_from is not set"):
+        train_experts(two_skill_lib().motions, tmp_path / "bad2", partial, log=False)
+
+
 def test_feedforward_warm_start_aims_the_arms_at_the_reference(tmp_path):
     from rpgkit.train.warmstart import JOINT_GROUPS, _slice_of, distill_reference_feedforward
 

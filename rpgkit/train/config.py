@@ -169,6 +169,10 @@ class TrainConfig:
     # ppo.init_noise_std and the critics start fresh. A balancing policy (e.g. datasets/policies/stand.pt)
     # spares a small CPU run the ~1 M steps of learning not to fall.
     init_from: str | None = None
+    # Per-skill sources that override init_from for those skills ({kick: runs/abl_kick_asap}): an expert
+    # checkpoint, or a run folder whose expert of that skill starts this run's (e.g. a single-clip ablation
+    # grafted into a multi-skill run).
+    init_from_skills: dict[str, str] | None = None
     # After init_from: regress the actors so that this joint group ("upper": arms, "all") aims at the
     # reference (rpgkit.train.warmstart; the paper's action space, a learned feed-forward). None: off.
     feedforward_init: str | None = None

@@ -490,27 +490,27 @@ class MultiExpertRunner:
             self.iteration,
         )
 
-    def initialize_from(self, path: str | os.PathLike) -> None:
-        """Start the experts' actors from ``init_from``: one expert checkpoint for all, or a run folder.
+    def initialize_from(self, path: str | os.PathLike | None, per_skill: dict[str, str] | None = None) -> None:
+        """Start the experts' actors from ``init_from``: one expert checkpoint for all, or a run folder;
+        ``per_skill`` (``init_from_skills``) names the source of some skills instead.
 
         A run folder (one with ``experts/``) starts each expert from the expert of the same skill there
         (``latest.pt``, else the committed ``policy.pt``). Checkpoints must share joint order, actor
         observation layout, gains and MLP widths; the action noise is replaced by ``ppo.init_noise_std``
-        and the critics keep their fresh initialization.
+        and the critics start from the source's when they have this run's shape.
         """
-        from rpgkit.policy.checkpoint import folder_checkpoint, load_expert_checkpoint
+        from rpgkit.policy.checkpoint import load_expert_checkpoint
 
-        path = Path(path)
-        if (path / "experts").is_dir():
-            sources = []
-            for skill in self.skills:
-                f = folder_checkpoint(path / "experts" / skill)
-                if f is None:
-                    have = sorted(p.name for p in (path / "experts").iterdir() if p.is_dir())
-                    raise RpgkitError(f"init_from {path}: no expert for skill {skill!r}; the run has {have}")
-                sources.append(f)
-        else:
-            sources = [path] * len(self.skills)
+        per_skill = dict(per_skill or {})
+        unknown = sorted(set(per_skill) - set(self.skills))
+        if unknown:
+            raise RpgkitError(f"init_from_skills: unknown skills {unknown}; this run's skills: {self.skills}")
+        if path is None and set(per_skill) != set(self.skills):
+            missing = [s for s in self.skills if s not in per_skill]
+            raise RpgkitError(f"init_from_skills names no source for {missing} and init_from is not set")
+        sources = [_init_source(Path(per_skill.get(skill, path)), skill,
+                                "init_from_skills" if skill in per_skill else "init_from")
+                   for skill in self.skills]
         for alg, src in zip(self.algs, sources, strict=True):
             ck = load_expert_checkpoint(src)
             self._load_actor(alg, src, ck)
@@ -570,6 +570,19 @@ class MultiExpertRunner:
             env.sim.rng = np.random.default_rng(seq)
 
 
+def _init_source(path: Path, skill: str, field: str) -> Path:
+    """The checkpoint that starts ``skill``'s expert: ``path`` itself, or a run folder's expert of that skill."""
+    from rpgkit.policy.checkpoint import folder_checkpoint
+
+    if not (path / "experts").is_dir():
+        return path
+    f = folder_checkpoint(path / "experts" / skill)
+    if f is None:
+        have = sorted(p.name for p in (path / "experts").iterdir() if p.is_dir())
+        raise RpgkitError(f"{field} {path}: no expert for skill {skill!r}; the run has {have}")
+    return f
+
+
 def train_experts(
     motions,
     run_dir: str | os.PathLike,
@@ -613,8 +626,8 @@ def train_experts(
         runner.motions_source = stored_path(motions, run_dir)  # resolves from any working directory
     if resume:
         runner.resume()
-    elif cfg.init_from:
-        runner.initialize_from(cfg.init_from)
+    elif cfg.init_from or cfg.init_from_skills:
+        runner.initialize_from(cfg.init_from, cfg.init_from_skills)
     if cfg.feedforward_init and not resume:
         from rpgkit.train.warmstart import distill_reference_feedforward
 
