@@ -5,6 +5,9 @@
 # sword: the main slash (4.0-9.0 s) of the retargeted Bandai slash take (datasets/retargeted/, CC BY-NC 4.0),
 # cut with `rpgkit motion cut datasets/retargeted/bandai_slash.npz datasets/retargeted/bandai_slash_main.npz
 # --start 4 --end 9 --skill sword`. (The runs before 2026-12-16 used PBHC Horse-stance_punch here.)
+# kick: ASAP's released kick clip, the one its expert mimic_kick_level1.onnx tracks, so Table I has ASAP's
+# row beside rpgkit's (docs/training.md, "The kick's clip (ablation L)"). (The runs before 2026-12-22
+# used PBHC Side_kick here, whose 0.3 m weight shift at 1.7-2.0 s no rpgkit expert learnt to catch.)
 motions:
   - file: ../../../shared/data/asap/g1/0-motions_raw_tairantestbed_smpl_video_jump_forward_level1_filter_amass.pkl
     skill: jump
@@ -12,5 +15,5 @@ motions:
     skill: punch
   - file: ../retargeted/bandai_slash_main.npz
     skill: sword
-  - file: ../../../shared/data/pbhc/Side_kick.pkl
+  - file: ../../../shared/data/asap/g1/0-motions_raw_tairantestbed_smpl_video_kick_level1_filter_amass.pkl
     skill: kick
