@@ -141,3 +141,25 @@ def test_an_expert_run_folder_gives_its_clip_grounded_as_in_training(tmp_path):
         policy = load_policy(str(tmp_path / "experts" / "stand"))
         z = float(policy.lib.motions[0].root_pos[0, 2])
         assert z == pytest.approx(float(lifted.root_pos[0, 2]) + shift, abs=1e-6)
+
+
+def test_an_expert_observes_the_clip_it_is_scored_against_not_its_runs(tmp_path):
+    """Given the evaluation's clips, an expert observes its skill's clip there, not the one its run's
+    config.yaml names: that is a manifest path whose file may have changed since training (as the kick
+    of rpg_fight_clean.yaml did), and the observed and scored clips would then differ silently."""
+    import dataclasses
+
+    import yaml
+
+    clip = standing_clip(0.6).motion
+    trained = dataclasses.replace(clip, skill="stand")
+    trained.save(tmp_path / "stand.npz")
+    (tmp_path / "experts" / "stand").mkdir(parents=True)
+    _write_checkpoint(tmp_path / "experts" / "stand" / "policy.pt")
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"motions": str(tmp_path / "stand.npz")}))
+    scored = dataclasses.replace(clip, root_pos=clip.root_pos + [0.3, 0.0, 0.0], body_pos_w=None, skill="other")
+    policy = load_policy(str(tmp_path / "experts" / "stand"), motions=[scored])
+    np.testing.assert_allclose(policy.lib.motions[0].root_pos, scored.root_pos)
+    assert policy.lib.motions[0].skill == "stand"  # one clip: relabelled to the expert's skill
+    own = load_policy(str(tmp_path / "experts" / "stand"))  # no clips given: the run's
+    np.testing.assert_allclose(own.lib.motions[0].root_pos[:, :2], trained.root_pos[:, :2])

@@ -11,9 +11,10 @@
 - ``hold``: track the reference joint angles with the stiff ``hold`` PD preset (a PD-only stance);
 - ``frozen:SPEC``: the policy of SPEC always shown its clip's first frame (a stand-still control).
 
-Where the reference clips come from differs: a gated bundle carries its clips; an expert takes them
-from its run's ``config.yaml``, else from the evaluation's clips; an ONNX export always uses the
-evaluation's clips (matched to the metadata's skills by name).
+Where the reference clips come from differs: a gated bundle carries its clips; an expert observes the
+evaluation's clip of its skill (the clip it is scored against), and its run's ``config.yaml`` clips only
+when no clips are given; an ONNX export always uses the evaluation's clips (matched to the metadata's
+skills by name).
 """
 
 from __future__ import annotations
@@ -26,11 +27,13 @@ import torch
 
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.asap import AsapTrackingPolicy
-from rpgkit.policy.checkpoint import folder_checkpoint, load_expert_checkpoint
+from rpgkit.policy.checkpoint import folder_checkpoint
+from rpgkit.policy.gating import BUNDLE_KIND
 from rpgkit.policy.interface import FrozenReferencePolicy, Policy, ReferenceHoldPolicy, ZeroActionPolicy
 from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata, read_onnx_props
 from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy
 from rpgkit.robot import Robot, load_robot
+from rpgkit.safe_load import load_checkpoint
 from rpgkit.tracking.observations import actor_layout
 
 BUILTIN_POLICIES = ("zero", "hold")
@@ -88,18 +91,23 @@ def load_rpgkit_checkpoint(path: str | Path, motions=None):
     """An rpgkit expert checkpoint or gated bundle (``.pt`` file or folder) as an evaluator policy.
 
     Args:
-        motions: the evaluation's reference clips (``RobotMotion`` with ``skill`` set) for an expert
-            whose run folder does not say which clip it was trained on. With exactly one clip it is
-            used whatever its name; with several, the clip named like the expert's skill.
+        motions: the evaluation's reference clips (``RobotMotion`` with ``skill`` set). An expert observes
+            the clip it is scored against: with exactly one clip that one whatever its name, with several
+            the clip named like the expert's skill. Without clips it takes its run's (``config.yaml``).
+            A gated bundle always observes the clips it carries.
     """
     path = Path(path)
-    try:
+    if not motions:
         return load_tracking_policy(path)
-    except RpgkitError as exc:
-        if "reference motion" not in str(exc) or not motions:
-            raise
-    f = (folder_checkpoint(path) or path / "latest.pt") if path.is_dir() else path
-    skill = str(load_expert_checkpoint(f)["skill"])
+    f = (folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "latest.pt") if path.is_dir() else path
+    head = load_checkpoint(f, "policy checkpoint") if f.is_file() else None
+    if not isinstance(head, dict) or head.get("kind") == BUNDLE_KIND:
+        return load_tracking_policy(path)  # a bundle, or the loader's own error for a missing/bad file
+    # Not the run's config: that names a manifest by path, and the file may have changed since training
+    # (the scored clip and the observed clip would then differ without a word).
+    if "skill" not in head:
+        raise RpgkitError(f"{f}: not an rpgkit expert checkpoint, missing field 'skill'")
+    skill = str(head["skill"])
     chosen = _relabel(motions, skill) if len(motions) == 1 else _pick_motions(motions, (skill,), str(path))
     return load_tracking_policy(f, motions=chosen)
 
