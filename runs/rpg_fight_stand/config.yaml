@@ -135,5 +135,5 @@ skills:
 - punch
 - sword
 - kick
-motions: datasets/manifests/rpg_fight.yaml
+motions: benchmarks/eval_rpg_fight_stand_manifest.yaml  # the clips it trained on (rpg_fight.yaml has changed since)
 git_revision: f0b6a86
