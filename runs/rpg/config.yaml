@@ -2,14 +2,12 @@ config:
   robot: g1_23dof
   num_envs: 256
   iterations: 5000
-  seed: 7
+  seed: 5
   device: cpu
   sim_backend: cpu
   save_interval: 10
   torch_threads: 1
-  init_from: runs/rpg_p6
-  init_from_skills:
-    kick: runs/abl_kick_asap
+  init_from: runs/rpg
   feedforward_init: null
   env:
     gains: pbhc
@@ -41,7 +39,7 @@ config:
     anchor_height_limit: 0.25
     anchor_ori_limit: 0.8
     end_effector_height_limit: 0.25
-    point_dist_limit: 0.35
+    point_dist_limit: null
     reset_joint_noise: 0.05
     reset_root_vel_noise: 0.1
   rpg:
@@ -168,4 +166,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: aefd0df-dirty
+git_revision: 06c57ee-dirty
