@@ -185,6 +185,15 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 REPO = Path(__file__).resolve().parents[1]
 COMMITTED_RUN = REPO / "runs" / "rpg"
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
+# ASAP's locomotion policy, the paper's and issue 16's stance for the skill combo. rpgkit's own `stand`
+# catches the experts' moving states badly (a sword released mid-slash falls in it; docs/training.md).
+DEC_LOCO = Path("asap") / "policies" / "dec_loco_g1_29dof.onnx"
+
+
+def _stance_policy() -> str:
+    """ASAP's dec_loco when the team's data folder has it, else rpgkit's own stand policy."""
+    data = Path(os.environ.get("RPGKIT_DATA") or REPO.parent / "shared" / "data")
+    return str(data / DEC_LOCO) if (data / DEC_LOCO).is_file() else "stand"
 
 
 def _available_clips(quick: bool) -> list[ManifestEntry]:
@@ -239,13 +248,14 @@ def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
         t += duration + 1.5
     script = cfg.out / "trained_combo.yaml"
     script.write_text(f"duration: {t:.2f}\nevents:\n" + "\n".join(events) + "\n")
-    args = ["deploy", "sim", "--policy", COMMITTED_RUN, "--skills", ",".join(done), "--motions",
-            ctx["trained_manifest"], "--script", script, "--report", cfg.out / "trained_deploy.json"]
+    stance = _stance_policy()
+    args = ["deploy", "sim", "--policy", COMMITTED_RUN, "--skills", ",".join(done), "--locomotion", stance,
+            "--motions", ctx["trained_manifest"], "--script", script, "--report", cfg.out / "trained_deploy.json"]
     if cfg.video:
         args += ["--video", cfg.out / "trained_deploy.mp4"]
     _rpgkit(*args)
     report = json.loads((cfg.out / "trained_deploy.json").read_text())
-    return {"skills": done, "report": str(cfg.out / "trained_deploy.json"),
+    return {"skills": done, "locomotion": Path(stance).name, "report": str(cfg.out / "trained_deploy.json"),
             **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report}}
 
 

@@ -24,9 +24,11 @@ def test_demo_quick_end_to_end(tmp_path):
     trained = s["trained_experts"]["skills"]
     assert set(trained) == {"sword"}
     sword = trained["sword"]
-    # The committed sword expert (phase 5, iteration 696) tracks its clip to the end and plays it in deploy.
+    # The committed sword expert (phase 7, iteration 372) tracks its clip to the end and plays it in deploy,
+    # over ASAP's dec_loco as the stance (the data fixture has it; rpgkit's `stand` drops a moving robot).
     assert sword["done"] and not sword["fell"] and sword["E_gmpbpe_mm"] < 120.0
     assert s["trained_deploy"]["skills"] == ["sword"] and s["trained_deploy"]["falls"] == 0
+    assert s["trained_deploy"]["locomotion"] == "dec_loco_g1_29dof.onnx"
     for name in ("punch.npz", "human_punch.mp4", "human_punch_clip.npz", "punch_from_video.npz", "tables.md",
                  "deploy.json", "punch_expert.onnx", "run/metrics.csv"):
         assert (out / name).is_file(), name

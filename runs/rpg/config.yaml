@@ -2,12 +2,14 @@ config:
   robot: g1_23dof
   num_envs: 256
   iterations: 5000
-  seed: 5
+  seed: 7
   device: cpu
   sim_backend: cpu
   save_interval: 10
   torch_threads: 1
-  init_from: runs/rpg
+  init_from: runs/rpg_p6
+  init_from_skills:
+    kick: runs/abl_kick_asap
   feedforward_init: null
   env:
     gains: pbhc
@@ -39,7 +41,7 @@ config:
     anchor_height_limit: 0.25
     anchor_ori_limit: 0.8
     end_effector_height_limit: 0.25
-    point_dist_limit: null
+    point_dist_limit: 0.35
     reset_joint_noise: 0.05
     reset_root_vel_noise: 0.1
   rpg:
@@ -166,4 +168,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 06c57ee-dirty
+git_revision: aefd0df-dirty
