@@ -192,7 +192,9 @@ DEC_LOCO = Path("asap") / "policies" / "dec_loco_g1_29dof.onnx"
 
 def _stance_policy() -> str:
     """ASAP's dec_loco when the team's data folder has it, else rpgkit's own stand policy."""
-    data = Path(os.environ.get("RPGKIT_DATA") or REPO.parent / "shared" / "data")
+    from rpgkit.run_paths import DATA_VAR
+
+    data = Path(os.environ.get(DATA_VAR) or REPO.parent / "shared" / "data")
     return str(data / DEC_LOCO) if (data / DEC_LOCO).is_file() else "stand"
 
 

@@ -31,7 +31,7 @@ from rpgkit.policy.checkpoint import folder_checkpoint
 from rpgkit.policy.gating import BUNDLE_KIND
 from rpgkit.policy.interface import FrozenReferencePolicy, Policy, ReferenceHoldPolicy, ZeroActionPolicy
 from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata, read_onnx_props
-from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy
+from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy, policy_file
 from rpgkit.robot import Robot, load_robot
 from rpgkit.safe_load import load_checkpoint
 from rpgkit.tracking.observations import actor_layout
@@ -99,7 +99,7 @@ def load_rpgkit_checkpoint(path: str | Path, motions=None):
     path = Path(path)
     if not motions:
         return load_tracking_policy(path)
-    f = (folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "latest.pt") if path.is_dir() else path
+    f = policy_file(path)
     head = load_checkpoint(f, "policy checkpoint") if f.is_file() else None
     if not isinstance(head, dict) or head.get("kind") == BUNDLE_KIND:
         return load_tracking_policy(path)  # a bundle, or the loader's own error for a missing/bad file

@@ -183,6 +183,15 @@ def _with_default(robot, default_joint_pos):
     return replace(robot, default_joint_pos=np.asarray(default_joint_pos, dtype=np.float64), _cache={})
 
 
+def policy_file(path: str | os.PathLike) -> Path:
+    """The checkpoint a policy path names: the file itself, or a run or expert folder's ``gating/``
+    checkpoint, else its own ``latest.pt`` / ``policy.pt`` (``latest.pt`` when there is none, to report)."""
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    return folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "latest.pt"
+
+
 def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: bool = False) -> TrackingPolicy:
     """A :class:`TrackingPolicy` from a gated bundle or an expert checkpoint (file or folder).
 
@@ -192,9 +201,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
     the caller's ``motions`` (raw files, e.g. ``deploy --motions``).
     """
     path = Path(path)
-    f = path
-    if path.is_dir():
-        f = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "latest.pt"
+    f = policy_file(path)
     if not f.is_file():
         raise RpgkitError(
             f"{path}: no policy checkpoint (expected a .pt file, gating/latest.pt, gating/policy.pt, latest.pt "
