@@ -259,7 +259,8 @@ def test_train_and_eval_read_a_manifest_alike(tmp_path):
         read_manifest(tmp_path / "partial.yaml")
     assert read_manifest(tmp_path / "partial.yaml", skip_missing=True) == [ManifestEntry(two, "kick")]
     # JSON is YAML: both read a .json manifest too (the motion library used to take only .yaml/.yml)
-    (tmp_path / "train.json").write_text('{"motions": [{"file": "m/one.npz", "skill": "punch"}, {"file": "m/two.npz", "skill": "kick"}]}')
+    (tmp_path / "train.json").write_text('{"motions": [{"file": "m/one.npz", "skill": "punch"}, '
+                                         '{"file": "m/two.npz", "skill": "kick"}]}')
     for spelling in ("train.yaml", "eval.yaml", "train.json"):
         assert [s.name for s in load_skills(tmp_path / spelling)] == MotionLib.load(tmp_path / spelling).skills
     assert MotionLib.load(tmp_path / "train.json").skills == ["punch", "kick"]

@@ -143,7 +143,8 @@ def test_init_from_skills_grafts_one_skill_from_another_run(tmp_path):
     cfg = tiny_cfg()
     a = train_experts(two_skill_lib().motions, tmp_path / "a", cfg.replace(iterations=1), log=False)
     b = train_experts(two_skill_lib().motions, tmp_path / "b", cfg.replace(iterations=1, seed=7), log=False)
-    init = cfg.replace(iterations=0, init_from=str(tmp_path / "a"), init_from_skills={"punch_copy": str(tmp_path / "b")})
+    init = cfg.replace(iterations=0, init_from=str(tmp_path / "a"),
+                       init_from_skills={"punch_copy": str(tmp_path / "b")})
     dst = train_experts(two_skill_lib().motions, tmp_path / "dst", init, log=False)
     assert dst.skills == ["punch", "punch_copy"]
     obs = dst.env.get_observations()
@@ -151,7 +152,8 @@ def test_init_from_skills_grafts_one_skill_from_another_run(tmp_path):
     torch.testing.assert_close(dst.algs[1].actor(obs), b.algs[1].actor(obs))
     assert not torch.allclose(a.algs[1].actor(obs), b.algs[1].actor(obs))  # the two sources differ
     bad = cfg.replace(init_from=str(tmp_path / "a"), init_from_skills={"kick": str(tmp_path / "b")})
-    with pytest.raises(RpgkitError, match=r"init_from_skills: unknown skills \['kick'\]; this run's skills: \['punch', 'punch_copy'\]"):
+    with pytest.raises(RpgkitError, match=r"init_from_skills: unknown skills \['kick'\]; "
+                                          r"this run's skills: \['punch', 'punch_copy'\]"):
         train_experts(two_skill_lib().motions, tmp_path / "bad", bad, log=False)
     partial = cfg.replace(init_from_skills={"punch": str(tmp_path / "b")})
     with pytest.raises(RpgkitError, match=r"names no source for \['punch_copy'\] and init_from is not set"):
