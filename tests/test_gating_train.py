@@ -224,3 +224,21 @@ def test_gating_trains_with_overlap_and_old_runs_resume(expert_run, tmp_path):
     again = train_gating(expert_run, tmp_path / "ov", _cfg(iterations=1, ppo={"overlap": True}), resume=True,
                          log=False)
     assert again.iteration == 4
+
+
+def test_the_gate_tracks_the_clips_grounded_as_its_experts_were_trained(expert_run):
+    """The experts' trainer grounds each clip (``env.ground_reference``); the gate's env and bundle must see the
+    same reference, not the raw file (ASAP's jump floats 6.8 cm above what the experts tracked)."""
+    from rpgkit.motionlib.ground import ground_offset
+    from rpgkit.train.gating_runner import build_gating_env
+
+    raw = load_motion(REPO / "datasets/samples/punch_keyframed.npz").with_bodies()
+    dz = ground_offset(raw)
+    assert abs(dz) > 1e-3  # the check below could not tell grounded from raw otherwise
+    env, _, _, motions, _ = build_gating_env(expert_run, _cfg())
+    try:
+        for m in (env.lib.motions[0], motions[0]):
+            np.testing.assert_allclose(m.root_pos[:, 2], raw.root_pos[:, 2] + dz, atol=1e-6)
+            np.testing.assert_allclose(m.meta["ground_offset_m"], dz, atol=1e-9)
+    finally:
+        env.close()

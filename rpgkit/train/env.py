@@ -53,6 +53,19 @@ _SIM_STATE_FIELDS = (
 )
 
 
+def training_library(lib, cfg: TrainConfig):
+    """The clips as the trainers track them: ``lib`` grounded on the floor when ``cfg.env.ground_reference``.
+
+    Experts and the gate over them must see the same reference (a clip floating 7 cm higher changes what
+    the experts observe and every position reward), so both trainers prepare their clips here.
+    """
+    if not cfg.env.ground_reference:
+        return lib
+    from rpgkit.motionlib.ground import grounded_library
+
+    return grounded_library(lib)
+
+
 class TrackingEnv(VecEnv):
     """See module docstring. ``motion_lib`` is a ``rpgkit.motionlib.MotionLib`` on ``cfg.device``."""
 

@@ -482,7 +482,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     from rpgkit.motionlib import MotionLib
     from rpgkit.policy.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
     from rpgkit.train.config import TrainConfig
-    from rpgkit.train.env import TrackingEnv
+    from rpgkit.train.env import TrackingEnv, training_library
 
     experts_dir = Path(experts_dir)
     stored = experts_dir / "config.yaml"
@@ -507,7 +507,8 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     if not order:
         raise RpgkitError(f"no skill has both an expert ({available}) and a motion ({lib_all.skill_names})")
     chosen = [m for s in order for m in lib_all.motions if m.skill == s]
-    lib = MotionLib(chosen, robot=tcfg.robot, device=cfg.device)
+    # grounded as the experts' run grounded them; the bundle stores these clips for deployment
+    lib = training_library(MotionLib(chosen, robot=tcfg.robot, device=cfg.device), tcfg)
     # Keep what ExpertPolicy needs; the experts' critics and optimizer states stay in their run.
     ckpts = [
         {k: v for k, v in load_expert_checkpoint(root / s).items() if k not in TRAINING_ONLY_FIELDS} for s in order
@@ -528,4 +529,4 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
             "the tracking env's actor observation layout differs from the experts'; "
             "retrain the experts with this rpgkit version"
         )
-    return env, policy, ckpts, chosen, motions
+    return env, policy, ckpts, list(lib.motions), motions

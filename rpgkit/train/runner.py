@@ -599,7 +599,7 @@ def train_experts(
     ``cfg.seed + RANK``, and ``cfg.num_envs`` are its own worlds.
     """
     from rpgkit.motionlib import MotionLib
-    from rpgkit.train.env import TrackingEnv
+    from rpgkit.train.env import TrackingEnv, training_library
 
     run_dir = Path(run_dir)
     if resume:
@@ -615,12 +615,7 @@ def train_experts(
         cfg = cfg.replace(device=dist.init(cfg.device), seed=cfg.seed + dist.rank)
     log = log and dist.is_main
     torch.set_num_threads(cfg.torch_threads)
-    lib = MotionLib.load(motions, robot=cfg.robot, device=cfg.device)
-    if cfg.env.ground_reference:
-        from rpgkit.motionlib.ground import grounded_library
-
-        lib = grounded_library(lib)
-    env = TrackingEnv(lib, cfg)
+    env = TrackingEnv(training_library(MotionLib.load(motions, robot=cfg.robot, device=cfg.device), cfg), cfg)
     runner = MultiExpertRunner(env, cfg, run_dir, log=log, dist=dist)
     if isinstance(motions, (str, os.PathLike)):
         runner.motions_source = stored_path(motions, run_dir)  # resolves from any working directory
