@@ -79,6 +79,20 @@ class RobotMotion:
             source=f"{self.source} [{i0 / self.fps:.3f}..{i1 / self.fps:.3f} s]".strip(),
         )
 
+    def fingerprint(self) -> str:
+        """A short hash of what a policy tracks: fps, joint names, joint and root trajectories.
+
+        Values are rounded to 1e-5 (10 µm, 10 µrad) first, so the same clip prepared on another machine or
+        numpy build gives the same hash; skill, source, bodies and contacts do not enter it.
+        """
+        import hashlib
+
+        h = hashlib.sha256(f"{float(self.fps):.6f}|{','.join(self.joint_names)}|".encode())
+        for x in (self.joint_pos, self.root_pos, self.root_quat):
+            rounded = np.round(np.asarray(x, dtype=np.float64), 5) + 0.0  # + 0.0 turns -0.0 into 0.0
+            h.update(np.ascontiguousarray(rounded).tobytes())
+        return h.hexdigest()[:16]
+
     def with_bodies(self) -> RobotMotion:
         """A copy with ``body_pos_w``/``body_quat_w`` of the 27 tracked points from our own FK."""
         from rpgkit.robot import load_robot

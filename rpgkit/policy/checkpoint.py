@@ -4,7 +4,8 @@ Keys: ``actor_state_dict``, ``critic_state_dict``, ``optimizer_state_dict``, ``i
 ``obs_layout`` ({"policy": [(name, size), ...], "critic": [...]}), ``joint_names``, ``kp``, ``kd``,
 ``action_scale``, ``default_joint_pos``, ``robot`` (variant), ``gains``, ``config`` (resolved
 ``TrainConfig`` as a dict), ``git_revision``, ``actor_hidden_dims``, ``activation``,
-``obs_normalizer`` ({"mean", "std"}), ``sigma`` (adaptive tracking sigma of this skill).
+``obs_normalizer`` ({"mean", "std"}), ``sigma`` (adaptive tracking sigma of this skill), ``clips``
+(the clips it trained on as tracked: source, frames and :meth:`RobotMotion.fingerprint`; since 2026-12-22).
 
 ``policy.pt`` next to them is the same without critic and optimizer (for committing and deploying).
 ``load_expert(path)`` gives an :class:`ExpertPolicy`: a deterministic ``nn.Module`` mapping the actor
@@ -124,6 +125,32 @@ class ExpertPolicy(torch.nn.Module):
     def joint_targets(self, action: torch.Tensor) -> torch.Tensor:
         """PD targets [rad] of an action (N, 23)."""
         return self.default_joint_pos + self.action_scale * action
+
+
+def trained_clips(motions, skill: str) -> list[dict]:
+    """What an expert checkpoint records of the clips of ``skill`` it tracked (:func:`check_trained_clips`)."""
+    return [{"source": str(m.source), "num_frames": int(m.num_frames), "fingerprint": m.fingerprint()}
+            for m in motions if m.skill == skill]
+
+
+def check_trained_clips(ckpt: dict, motions, where: str, clips_from: str) -> None:
+    """Refuse to pair an expert with clips of its skill other than those it trained on.
+
+    For clips an expert's run folder names (a manifest path in ``config.yaml``): when that manifest changes
+    after training, the expert would observe a clip it never saw without a word. Clips a caller passes on
+    purpose are not checked; neither are checkpoints written before ``clips`` was recorded.
+    """
+    stored = ckpt.get("clips")
+    if not stored:
+        return
+    now = trained_clips(motions, ckpt["skill"])
+    if sorted(c["fingerprint"] for c in now) != sorted(c["fingerprint"] for c in stored):
+        was = ", ".join(f"{c['source'] or '?'} ({c['num_frames']} frames, {c['fingerprint']})" for c in stored)
+        got = ", ".join(f"{c['source'] or '?'} ({c['num_frames']} frames, {c['fingerprint']})" for c in now)
+        raise RpgkitError(
+            f"{where}: expert {ckpt['skill']!r} trained on {was or 'no clip'}, but {clips_from} now gives "
+            f"{got or 'no clip of that skill'}; pass --motions with the clips it trained on"
+        )
 
 
 # Fields a deployed/frozen expert does not need (the slim ``policy.pt`` drops them).

@@ -31,7 +31,7 @@ from torch import nn
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import MotionLib
 from rpgkit.motionlib.ground import grounded_library
-from rpgkit.policy.checkpoint import ExpertPolicy, folder_checkpoint, load_expert_checkpoint
+from rpgkit.policy.checkpoint import ExpertPolicy, check_trained_clips, folder_checkpoint, load_expert_checkpoint
 from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, load_gated_bundle, motion_from_record
 from rpgkit.policy.interface import ControlSpec, PolicyOutput
 from rpgkit.robot import load_robot
@@ -227,7 +227,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
     expert = ExpertPolicy(ck)
     # The clips as the expert was trained on them: grounded like `rpgkit train` grounds them (its default).
     # A caller's clips are taken as they are (the evaluator's are already prepared) unless ground_motions.
-    ground, from_run = True, motions is None
+    ground, from_run, run_motions = True, motions is None, None
     for cfg_path in (f.parent.parent.parent / "config.yaml", f.parent.parent / "config.yaml"):
         if (from_run or ground_motions) and cfg_path.is_file():
             run = yaml.safe_load(cfg_path.read_text()) or {}
@@ -235,6 +235,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
             if run.get("motions"):
                 if from_run:
                     motions = resolve_stored(run["motions"], cfg_path.parent)  # stored relative to the run
+                    run_motions = f"{cfg_path}'s motions ({motions})"
                 break
     ground = ground and (from_run or ground_motions)
     if motions is None:
@@ -246,6 +247,8 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
     if ground:
         lib = grounded_library(lib)
     ms = [m for m in lib.motions if m.skill == expert.skill]
+    if run_motions:
+        check_trained_clips(ck, ms, str(f), run_motions)
     return TrackingPolicy(
         expert,
         ms,

@@ -480,7 +480,13 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     motion, in the motions' order), a fresh :class:`GatedPolicy` (uniform gate), and where the clips came from
     (``motions``, else the expert run's stored ``motions``)."""
     from rpgkit.motionlib import MotionLib
-    from rpgkit.policy.checkpoint import TRAINING_ONLY_FIELDS, ExpertPolicy, folder_checkpoint, load_expert_checkpoint
+    from rpgkit.policy.checkpoint import (
+        TRAINING_ONLY_FIELDS,
+        ExpertPolicy,
+        check_trained_clips,
+        folder_checkpoint,
+        load_expert_checkpoint,
+    )
     from rpgkit.train.config import TrainConfig
     from rpgkit.train.env import TrackingEnv, training_library
 
@@ -493,6 +499,7 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     available = sorted(p.name for p in root.iterdir() if folder_checkpoint(p)) if root.is_dir() else []
     if not available:
         raise RpgkitError(f"--experts {experts_dir}: no experts/<skill>/latest.pt or policy.pt checkpoints")
+    from_run = motions is None
     motions = motions or (resolve_stored(run["motions"], experts_dir) if run.get("motions") else None)
     if motions is None:
         raise RpgkitError(f"{stored} does not say which motions the experts tracked; pass --motions FILE")
@@ -513,6 +520,9 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     ckpts = [
         {k: v for k, v in load_expert_checkpoint(root / s).items() if k not in TRAINING_ONLY_FIELDS} for s in order
     ]
+    if from_run:  # the run's manifest may have changed since the experts trained on it
+        for s, c in zip(order, ckpts, strict=True):
+            check_trained_clips(c, lib.motions, str(root / s), f"{stored}'s motions ({motions})")
     policy = GatedPolicy(
         [ExpertPolicy(c) for c in ckpts],
         GatingNetwork(ExpertPolicy(ckpts[0]).obs_dim + len(order), len(order), cfg.ppo.actor_hidden_dims),

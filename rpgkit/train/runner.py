@@ -33,7 +33,7 @@ from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
 from rpgkit.errors import RpgkitError
-from rpgkit.policy.checkpoint import build_actor, git_revision
+from rpgkit.policy.checkpoint import build_actor, git_revision, trained_clips
 from rpgkit.run_paths import stored_path
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.distributed import DistContext
@@ -445,6 +445,7 @@ class MultiExpertRunner:
             **saved,
             "iteration": self.iteration,
             "skill": self.skills[m],
+            "clips": trained_clips(env.lib.motions, self.skills[m]),
             "obs_layout": env.obs_layout,
             "joint_names": list(r.joint_names),
             "kp": r.kp.tolist(),
