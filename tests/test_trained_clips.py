@@ -62,3 +62,17 @@ def test_a_changed_manifest_clip_is_refused_where_the_run_supplies_the_clips(run
         build_gating_env(run, GatingConfig.from_dict({"num_envs": 2}))
     # clips a caller passes on purpose are taken (the evaluator scores experts on other clips)
     assert load_tracking_policy(run / "experts/punch", motions=clip).lib.motions[0].num_frames < m.num_frames
+
+
+def test_each_checkpoint_file_is_read_once(run_with_manifest, monkeypatch):
+    import torch
+
+    from rpgkit.policy.loader import load_rpgkit_checkpoint
+
+    run, clip = run_with_manifest
+    reads, real_load = [], torch.load
+    monkeypatch.setattr(torch, "load", lambda f, *a, **k: reads.append(str(f)) or real_load(f, *a, **k))
+    assert load_tracking_policy(run / "experts/punch").skills == ("punch",)
+    assert len(reads) == 1
+    assert load_rpgkit_checkpoint(run / "experts/punch", motions=[load_motion(clip)]).skills == ("punch",)
+    assert len(reads) == 2  # the evaluator's loader reads the head once and builds from it

@@ -178,7 +178,13 @@ def load_expert_checkpoint(path: str | os.PathLike) -> dict:
         path = folder_checkpoint(path) or path / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"expert checkpoint {path} not found")
-    ckpt = load_checkpoint(path, "expert checkpoint")
+    return checked_expert_checkpoint(load_checkpoint(path, "expert checkpoint"), path)
+
+
+def checked_expert_checkpoint(ckpt, path: str | os.PathLike) -> dict:
+    """``ckpt`` (already read from ``path``) if it has an expert checkpoint's fields, else one clear error."""
+    if not isinstance(ckpt, dict):
+        raise RpgkitError(f"{path}: not an rpgkit expert checkpoint (a {type(ckpt).__name__}, not a dict)")
     missing = [k for k in ("actor_state_dict", "obs_layout", "joint_names", "skill", "kp", "kd") if k not in ckpt]
     if missing:
         raise RpgkitError(f"{path}: not an rpgkit expert checkpoint, missing fields {missing}")

@@ -261,7 +261,11 @@ def read_bundle(path: str | os.PathLike) -> dict:
         path = folder_checkpoint(path / "gating") or folder_checkpoint(path) or path / "gating" / "latest.pt"
     if not path.is_file():
         raise RpgkitError(f"gated policy bundle {path} not found")
-    d = load_checkpoint(path, "gated policy bundle")
+    return checked_bundle(load_checkpoint(path, "gated policy bundle"), path)
+
+
+def checked_bundle(d, path: str | os.PathLike) -> dict:
+    """``d`` (already read from ``path``) if it is a bundle of this version, else one clear error."""
     if not isinstance(d, dict) or d.get("kind") != BUNDLE_KIND:
         raise RpgkitError(
             f"{path}: not an rpgkit gated-policy bundle (kind {d.get('kind') if isinstance(d, dict) else None!r})"
@@ -274,7 +278,11 @@ def read_bundle(path: str | os.PathLike) -> dict:
 
 def load_gated_bundle(path: str | os.PathLike) -> tuple[GatedPolicy, dict]:
     """``(GatedPolicy, bundle dict)`` from a bundle file (or a gating run folder)."""
-    d = read_bundle(path)
+    return gated_policy(read_bundle(path))
+
+
+def gated_policy(d: dict) -> tuple[GatedPolicy, dict]:
+    """``(GatedPolicy, d)`` from a bundle dict that :func:`checked_bundle` passed."""
     experts = [ExpertPolicy(ck) for ck in d["experts"]]
     gate = GatingNetwork(d["gate_in_dim"], len(experts), d["gate_hidden_dims"])
     gate.load_state_dict(d["gate_state_dict"])

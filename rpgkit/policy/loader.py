@@ -31,7 +31,7 @@ from rpgkit.policy.checkpoint import folder_checkpoint
 from rpgkit.policy.gating import BUNDLE_KIND
 from rpgkit.policy.interface import FrozenReferencePolicy, Policy, ReferenceHoldPolicy, ZeroActionPolicy
 from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata, read_onnx_props
-from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy, policy_file
+from rpgkit.policy.tracking_policy import TrackingPolicy, load_tracking_policy, policy_file, tracking_policy_from
 from rpgkit.robot import Robot, load_robot
 from rpgkit.safe_load import load_checkpoint
 from rpgkit.tracking.observations import actor_layout
@@ -101,15 +101,17 @@ def load_rpgkit_checkpoint(path: str | Path, motions=None):
         return load_tracking_policy(path)
     f = policy_file(path)
     head = load_checkpoint(f, "policy checkpoint") if f.is_file() else None
+    if head is None:
+        return load_tracking_policy(path)  # the loader's own error for a missing file
     if not isinstance(head, dict) or head.get("kind") == BUNDLE_KIND:
-        return load_tracking_policy(path)  # a bundle, or the loader's own error for a missing/bad file
+        return tracking_policy_from(f, head)  # a bundle observes its own clips (or the loader's error)
     # Not the run's config: that names a manifest by path, and the file may have changed since training
     # (the scored clip and the observed clip would then differ without a word).
     if "skill" not in head:
         raise RpgkitError(f"{f}: not an rpgkit expert checkpoint, missing field 'skill'")
     skill = str(head["skill"])
     chosen = _relabel(motions, skill) if len(motions) == 1 else _pick_motions(motions, (skill,), str(path))
-    return load_tracking_policy(f, motions=chosen)
+    return tracking_policy_from(f, head, motions=chosen)
 
 
 class _OnnxNet:

@@ -31,8 +31,8 @@ from torch import nn
 from rpgkit.errors import RpgkitError
 from rpgkit.motionlib import MotionLib
 from rpgkit.motionlib.ground import grounded_library
-from rpgkit.policy.checkpoint import ExpertPolicy, check_trained_clips, folder_checkpoint, load_expert_checkpoint
-from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, load_gated_bundle, motion_from_record
+from rpgkit.policy.checkpoint import ExpertPolicy, check_trained_clips, checked_expert_checkpoint, folder_checkpoint
+from rpgkit.policy.gating import BUNDLE_KIND, GatedPolicy, checked_bundle, gated_policy, motion_from_record
 from rpgkit.policy.interface import ControlSpec, PolicyOutput
 from rpgkit.robot import load_robot
 from rpgkit.run_paths import resolve_stored
@@ -207,9 +207,13 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
             f"{path}: no policy checkpoint (expected a .pt file, gating/latest.pt, gating/policy.pt, latest.pt "
             "or policy.pt)"
         )
-    head = load_checkpoint(f, "policy checkpoint")
+    return tracking_policy_from(f, load_checkpoint(f, "policy checkpoint"), motions, ground_motions)
+
+
+def tracking_policy_from(f: Path, head, motions=None, ground_motions: bool = False) -> TrackingPolicy:
+    """:func:`load_tracking_policy` for a checkpoint ``head`` already read from file ``f`` (read once)."""
     if isinstance(head, dict) and head.get("kind") == BUNDLE_KIND:
-        policy, d = load_gated_bundle(f)
+        policy, d = gated_policy(checked_bundle(head, f))
         ms = [motion_from_record(r) for r in d["motions"]]
         return TrackingPolicy(
             policy,
@@ -223,7 +227,7 @@ def load_tracking_policy(path: str | os.PathLike, motions=None, ground_motions: 
             True,
             f"gated({','.join(policy.skills)})",
         )
-    ck = load_expert_checkpoint(f)
+    ck = checked_expert_checkpoint(head, f)
     expert = ExpertPolicy(ck)
     # The clips as the expert was trained on them: grounded like `rpgkit train` grounds them (its default).
     # A caller's clips are taken as they are (the evaluator's are already prepared) unless ground_motions.
