@@ -184,6 +184,7 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 REPO = Path(__file__).resolve().parents[1]
 COMMITTED_RUN = REPO / "runs" / "rpg"
+COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # the gate over COMMITTED_RUN's experts (one bundle, clips inside)
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
 # ASAP's locomotion policy, the paper's and issue 16's stance for the skill combo. rpgkit's own `stand`
 # catches the experts' moving states badly (a sword released mid-slash falls in it; docs/training.md).
@@ -261,6 +262,31 @@ def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
             **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report}}
 
 
+def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
+    """The committed gate over those experts: `rpgkit eval` of the skills they complete, then the same deploy."""
+    done = ctx.get("done_skills", [])
+    if not done:
+        return {"skipped": "no committed expert completes its clip yet (see trained_experts)"}
+    if not (COMMITTED_GATE / "gating").is_dir():
+        return {"skipped": f"{COMMITTED_GATE} is not here (it ships with a source checkout, not the wheel)"}
+    _rpgkit("eval", "--table", "tracking", "--method", f"gate={COMMITTED_GATE}", "--motions", ctx["trained_manifest"],
+            "--json", cfg.out / "gate_tables.json", "--md", cfg.out / "gate_tables.md")
+    tracking = json.loads((cfg.out / "gate_tables.json").read_text())["tracking"]["gate"]
+    skills = {k: {"done": bool(v["success"] >= 1.0), "fell": not v["survived"], "E_gmpbpe_mm": v["E_gmpbpe"]}
+              for k, v in tracking.items()}
+    stance = _stance_policy()
+    args = ["deploy", "sim", "--policy", COMMITTED_GATE, "--skills", ",".join(done), "--locomotion", stance,
+            "--script", cfg.out / "trained_combo.yaml", "--report", cfg.out / "gate_deploy.json"]
+    if cfg.video:
+        args += ["--video", cfg.out / "gate_deploy.mp4"]
+    _rpgkit(*args)
+    report = json.loads((cfg.out / "gate_deploy.json").read_text())
+    return {"run": str(COMMITTED_GATE), "skills": skills, "locomotion": Path(stance).name,
+            **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report},
+            "note": "the gate blends the trained_experts step's experts (upper/lower body weights); "
+                    "trained_deploy switches them hard"}
+
+
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("sample", step_sample),
     ("pd_playback", step_pd_playback),
@@ -273,6 +299,7 @@ STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
     ("deploy", step_deploy),
     ("trained_experts", step_trained_experts),
     ("trained_deploy", step_trained_deploy),
+    ("trained_gate", step_trained_gate),
 )
 
 
