@@ -27,7 +27,7 @@ import torch
 
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.asap import AsapTrackingPolicy
-from rpgkit.policy.checkpoint import folder_checkpoint
+from rpgkit.policy.checkpoint import checked_expert_checkpoint, folder_checkpoint
 from rpgkit.policy.gating import BUNDLE_KIND
 from rpgkit.policy.interface import FrozenReferencePolicy, Policy, ReferenceHoldPolicy, ZeroActionPolicy
 from rpgkit.policy.onnx import OnnxPolicy, read_onnx_metadata, read_onnx_props
@@ -107,9 +107,7 @@ def load_rpgkit_checkpoint(path: str | Path, motions=None):
         return tracking_policy_from(f, head)  # a bundle observes its own clips (or the loader's error)
     # Not the run's config: that names a manifest by path, and the file may have changed since training
     # (the scored clip and the observed clip would then differ without a word).
-    if "skill" not in head:
-        raise RpgkitError(f"{f}: not an rpgkit expert checkpoint, missing field 'skill'")
-    skill = str(head["skill"])
+    skill = str(checked_expert_checkpoint(head, f)["skill"])
     chosen = _relabel(motions, skill) if len(motions) == 1 else _pick_motions(motions, (skill,), str(path))
     return tracking_policy_from(f, head, motions=chosen)
 

@@ -75,6 +75,8 @@ class MultiExpertRunner:
         obs = env.get_observations()
         self.obs_dims = {k: obs[k].shape[-1] for k in ("policy", "critic")}
         self.skills = list(env.skill_names)
+        # what each checkpoint records of its clips: fixed for the run, so hashed once, not at every save
+        self._trained_clips = {k: trained_clips(env.lib.motions, k) for k in self.skills}
         self.algs: list[PPO] = []
         for _ in self.skills:
             actor, critic = build_actor(
@@ -445,7 +447,7 @@ class MultiExpertRunner:
             **saved,
             "iteration": self.iteration,
             "skill": self.skills[m],
-            "clips": trained_clips(env.lib.motions, self.skills[m]),
+            "clips": self._trained_clips[self.skills[m]],
             "obs_layout": env.obs_layout,
             "joint_names": list(r.joint_names),
             "kp": r.kp.tolist(),
