@@ -229,13 +229,32 @@ def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
     if cfg.video:
         args += ["--video", cfg.out / "trained_experts.mp4"]
     _rpgkit(*args)
-    tracking = json.loads((cfg.out / "trained_tables.json").read_text())["tracking"]["rpg"]
-    skills = {k: {"done": bool(v["success"] >= 1.0), "fell": not v["survived"], "E_gmpbpe_mm": v["E_gmpbpe"],
-                  "ends_at_s": v["fail_time"]} for k, v in tracking.items()}
+    skills = _tracked_skills(cfg.out / "trained_tables.json", "rpg")
     ctx["done_skills"] = [k for k, v in skills.items() if v["done"]]
     return {"run": str(COMMITTED_RUN), "skills": skills,
             "note": "done = tracked to the clip's end under the evaluator's success rule; the 'train' step's "
                     "run is a short demonstration of the trainer, not these experts"}
+
+
+def _tracked_skills(tables_json: Path, method: str) -> dict:
+    """Per skill of an `rpgkit eval --table tracking` JSON: done (the success rule held to the clip's end)."""
+    tracking = json.loads(tables_json.read_text())["tracking"][method]
+    return {k: {"done": bool(v["success"] >= 1.0), "fell": not v["survived"], "E_gmpbpe_mm": v["E_gmpbpe"],
+                "ends_at_s": v["fail_time"]} for k, v in tracking.items()}
+
+
+def _deploy_sim(cfg: DemoConfig, policy: Path, skills: list[str], script: Path, name: str, *extra) -> dict:
+    """`rpgkit deploy sim` of ``skills`` of ``policy`` over the stance policy; its report's falls and latencies."""
+    stance = _stance_policy()
+    report = cfg.out / f"{name}.json"
+    args = ["deploy", "sim", "--policy", policy, "--skills", ",".join(skills), "--locomotion", stance, *extra,
+            "--script", script, "--report", report]
+    if cfg.video:
+        args += ["--video", cfg.out / f"{name}.mp4"]
+    _rpgkit(*args)
+    rep = json.loads(report.read_text())
+    return {"skills": skills, "locomotion": Path(stance).name, "report": str(report),
+            **{k: rep[k] for k in ("falls", "switch_latency_ms") if k in rep}}
 
 
 def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
@@ -251,15 +270,8 @@ def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
         t += duration + 1.5
     script = cfg.out / "trained_combo.yaml"
     script.write_text(f"duration: {t:.2f}\nevents:\n" + "\n".join(events) + "\n")
-    stance = _stance_policy()
-    args = ["deploy", "sim", "--policy", COMMITTED_RUN, "--skills", ",".join(done), "--locomotion", stance,
-            "--motions", ctx["trained_manifest"], "--script", script, "--report", cfg.out / "trained_deploy.json"]
-    if cfg.video:
-        args += ["--video", cfg.out / "trained_deploy.mp4"]
-    _rpgkit(*args)
-    report = json.loads((cfg.out / "trained_deploy.json").read_text())
-    return {"skills": done, "locomotion": Path(stance).name, "report": str(cfg.out / "trained_deploy.json"),
-            **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report}}
+    ctx["trained_script"] = script
+    return _deploy_sim(cfg, COMMITTED_RUN, done, script, "trained_deploy", "--motions", ctx["trained_manifest"])
 
 
 def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
@@ -271,18 +283,8 @@ def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
         return {"skipped": f"{COMMITTED_GATE} is not here (it ships with a source checkout, not the wheel)"}
     _rpgkit("eval", "--table", "tracking", "--method", f"gate={COMMITTED_GATE}", "--motions", ctx["trained_manifest"],
             "--json", cfg.out / "gate_tables.json", "--md", cfg.out / "gate_tables.md")
-    tracking = json.loads((cfg.out / "gate_tables.json").read_text())["tracking"]["gate"]
-    skills = {k: {"done": bool(v["success"] >= 1.0), "fell": not v["survived"], "E_gmpbpe_mm": v["E_gmpbpe"]}
-              for k, v in tracking.items()}
-    stance = _stance_policy()
-    args = ["deploy", "sim", "--policy", COMMITTED_GATE, "--skills", ",".join(done), "--locomotion", stance,
-            "--script", cfg.out / "trained_combo.yaml", "--report", cfg.out / "gate_deploy.json"]
-    if cfg.video:
-        args += ["--video", cfg.out / "gate_deploy.mp4"]
-    _rpgkit(*args)
-    report = json.loads((cfg.out / "gate_deploy.json").read_text())
-    return {"run": str(COMMITTED_GATE), "skills": skills, "locomotion": Path(stance).name,
-            **{k: report[k] for k in ("falls", "switch_latency_ms") if k in report},
+    deploy = _deploy_sim(cfg, COMMITTED_GATE, done, ctx["trained_script"], "gate_deploy")
+    return {"run": str(COMMITTED_GATE), **deploy, "skills": _tracked_skills(cfg.out / "gate_tables.json", "gate"),
             "note": "the gate blends the trained_experts step's experts (upper/lower body weights); "
                     "trained_deploy switches them hard"}
 
