@@ -132,3 +132,57 @@ def test_penalty_curriculum_scales_penalties_not_tracking(lib):
     torch.testing.assert_close(sums[0]["torque"], 0.1 * sums[1]["torque"], rtol=1e-3, atol=1e-9)
     torch.testing.assert_close(sums[0]["joint_pos"], sums[1]["joint_pos"])
     torch.testing.assert_close(sums[0]["termination"], sums[1]["termination"])
+
+
+def test_adaptive_targets_send_transitions_to_the_pairs_that_fail():
+    from rpgkit.train.sampling import TargetSampler
+
+    s = TargetSampler(3, "adaptive", uniform_share=0.3, ema=0.5, floor=0.0, device="cpu")
+    torch.testing.assert_close(s.probabilities(), torch.full((3, 3), 1 / 3))  # nothing seen yet: uniform
+    for _ in range(10):  # out of skill 0: every pair gets 10 transitions; 0 -> 2 fails in half of them
+        src = torch.zeros(30, dtype=torch.long)
+        s.record_transitions(src, torch.arange(3).repeat(10))
+        s.record_failures(torch.zeros(5, dtype=torch.long), torch.full((5,), 2))
+        s.update()
+    torch.testing.assert_close(s.failure_rates()[0], torch.tensor([0.0, 0.0, 0.5]), atol=1e-3, rtol=0)
+    p = s.probabilities()
+    torch.testing.assert_close(p[0], torch.tensor([0.1, 0.1, 0.8]), atol=1e-3, rtol=0)
+    torch.testing.assert_close(p[1], torch.full((3,), 1 / 3))  # skill 1's transitions: no data, uniform
+    g = torch.Generator().manual_seed(0)
+    drawn = s.sample(torch.zeros(20000, dtype=torch.long), g)
+    assert abs(float((drawn == 2).float().mean()) - 0.8) < 0.02
+    # the state round-trips (resume) and an unknown mode names the valid ones
+    t = TargetSampler(3, "adaptive", 0.3, 0.5, 0.0, "cpu")
+    t.load_state_dict(s.state_dict())
+    torch.testing.assert_close(t.probabilities(), p)
+    with pytest.raises(Exception, match=r"rpg.target_sampling: unknown mode 'greedy'.*'uniform', 'adaptive'"):
+        TargetSampler(3, "greedy", 0.3, 0.5, 0.0, "cpu")
+
+
+def test_env_counts_failures_after_a_switch_as_the_pairs_not_the_start_bins(lib):
+    cfg = tiny_cfg(p_trans=0.05, p_jump=0.0, target_sampling="adaptive", target_ema=1.0)
+    env = TrackingEnv(lib, cfg.replace(num_envs=16))
+    to_start_bins = []
+    record = env.sampler.record_failures
+    env.sampler.record_failures = lambda clips, times: (to_start_bins.append(len(clips)), record(clips, times))
+    seen_switch_fail = seen_reset_fail = False
+    for _ in range(80):
+        came_from, skill = env.came_from.clone(), env.skill.clone()
+        _, _, dones, ex = env.step(torch.zeros(16, env.num_actions))  # zero actions: the robot falls
+        failed = ex["terminated"]
+        after = failed & (came_from >= 0)
+        assert to_start_bins.pop() == int((failed & ~after).sum())
+        n_pair = int(env.target_sampler.failures.sum().round())  # ema 1: the last step's counts
+        assert n_pair == int(after.sum())
+        if after.any():
+            seen_switch_fail = True
+            for a, b in zip(came_from[after].tolist(), skill[after].tolist(), strict=True):
+                assert env.target_sampler.failures[a, b] >= 1
+        seen_reset_fail |= bool((failed & ~after).any())
+        assert int(env.target_sampler.transitions.sum().round()) == int(ex["switched"].sum())
+        # a world that switched remembers its source; a reset world has none
+        assert torch.all(env.came_from[ex["switched"]] == skill[ex["switched"]])
+        assert torch.all(env.came_from[dones] == -1)
+    assert seen_switch_fail and seen_reset_fail
+    assert set(env.curriculum_state()["target_sampler"]) == {"failures", "transitions"}
+    env.close()

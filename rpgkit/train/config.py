@@ -34,12 +34,20 @@ class RPGConfig:
             restarts at frame 0, its expert takes over from the current simulator state).
         p_jump: per-control-step probability that the reference jumps ahead by k ~ U{1..K} steps.
         max_jump: K [control steps].
+        target_sampling: which skill a transition hands over to: ``uniform`` (the paper's U(M)) or
+            ``adaptive`` (more often to the pairs whose transitions fail; ``rpgkit.train.sampling.TargetSampler``).
+        target_uniform_share / target_ema / target_floor: the adaptive draw's uniform share, the weight
+            of the newest control step in its moving averages, and the rate added to every pair.
     """
 
     enabled: bool = True
     p_trans: float = 0.005  # mean 200 steps = 4 s between transitions, about one clip
     p_jump: float = 0.01
     max_jump: int = 5
+    target_sampling: str = "uniform"
+    target_uniform_share: float = 0.3
+    target_ema: float = 0.002  # a horizon of ~500 control steps, like the start-bin sampler's
+    target_floor: float = 0.02
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ from rpgkit.tracking.rotations import quat_rotate_inverse
 from rpgkit.train import rewards as R
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rpg import rpg_episode_steps, skill_durations
-from rpgkit.train.sampling import StartSampler
+from rpgkit.train.sampling import StartSampler, TargetSampler
 
 # Termination rules (``EnvConfig.termination``).
 TERMINATIONS = ("curriculum", "relative")
@@ -129,9 +129,13 @@ class TrackingEnv(VecEnv):
         if ec.point_dist_limit is not None and not ec.point_dist_limit > 0:
             raise RpgkitError(f"env.point_dist_limit: must be > 0 [m] or null, got {ec.point_dist_limit}")
         self.sampler = StartSampler(motion_lib.lengths, cfg.sampling, truncate=self.dt, device=dev)
+        rc = cfg.rpg
+        self.target_sampler = TargetSampler(M, rc.target_sampling, rc.target_uniform_share, rc.target_ema,
+                                     rc.target_floor, dev)
 
         # Per-world bookkeeping.
         self.skill = torch.arange(N, device=dev) % M
+        self.came_from = torch.full((N,), -1, dtype=torch.long, device=dev)  # source of the last transition
         self.motion_id = torch.zeros(N, dtype=torch.long, device=dev)
         self.ref_time = torch.zeros(N, **f32)
         self.ref_yaw = torch.zeros(N, **f32)
@@ -196,6 +200,11 @@ class TrackingEnv(VecEnv):
         rew, terms = self._rewards(state, terminated)
         time_out = self.episode_length_buf >= self.max_episode_length
         failed = torch.nonzero(terminated).flatten()
+        src = self.came_from[failed]
+        after = src >= 0  # failed since a transition: the pair's failure
+        self.target_sampler.record_failures(src[after], self.skill[failed[after]])
+        if self.target_sampler.adaptive:  # ... and not the start bin's (TargetSampler's docstring)
+            failed = failed[~after]
         self.sampler.record_failures(self.motion_id[failed], self.ref_time[failed])
         self.sampler.update()
 
@@ -209,11 +218,17 @@ class TrackingEnv(VecEnv):
         switched = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
         if self.rpg.enabled:
             drawn, new_skill = schedulers.transition(self.skill, self.num_skills, self.rpg.p_trans, self.gen)
-            forced = clip_end & ~drawn  # a finished clip hands over to a random skill too
-            if forced.any():
-                new_skill = torch.where(
-                    forced, torch.randint(self.num_skills, new_skill.shape, generator=self.gen, device=dev), new_skill
-                )
+            if self.target_sampler.adaptive:
+                new_skill = self.skill.clone()
+                ids = torch.nonzero(drawn | clip_end).flatten()
+                new_skill[ids] = self.target_sampler.sample(self.skill[ids], self.gen)
+            else:
+                forced = clip_end & ~drawn  # a finished clip hands over to a random skill too
+                if forced.any():
+                    new_skill = torch.where(
+                        forced, torch.randint(self.num_skills, new_skill.shape, generator=self.gen, device=dev),
+                        new_skill,
+                    )
             switched = (drawn | clip_end) & ~(terminated | time_out)
         else:
             time_out = time_out | clip_end
@@ -232,7 +247,10 @@ class TrackingEnv(VecEnv):
         clock = self._tick("rewards_terminations", clock)
         sw_ids = torch.nonzero(switched).flatten()
         if len(sw_ids):
+            self.target_sampler.record_transitions(self.skill[sw_ids], new_skill[sw_ids])
+            self.came_from[sw_ids] = self.skill[sw_ids]
             self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
+        self.target_sampler.update()
         if len(done_ids):
             self._reset(done_ids)
         pushed = self._push()
@@ -375,12 +393,13 @@ class TrackingEnv(VecEnv):
 
     def curriculum_state(self) -> dict:
         """The curricula's state (termination distance, penalty scale, their episode-length EMA, start-bin
-        failure statistics) to save."""
+        failure statistics, transition-pair failure statistics) to save."""
         return {
             "body_dist_limit": self.body_dist_limit,
             "penalty_scale": self.penalty_scale,
             "mean_episode_length": self.mean_episode_length,
             "start_sampler": self.sampler.state_dict(),
+            "target_sampler": self.target_sampler.state_dict(),
         }
 
     def load_curriculum_state(self, state: dict) -> None:
@@ -389,6 +408,8 @@ class TrackingEnv(VecEnv):
         self.penalty_scale = state.get("penalty_scale", self.penalty_scale)
         if "start_sampler" in state:
             self.sampler.load_state_dict(state["start_sampler"])
+        if "target_sampler" in state:
+            self.target_sampler.load_state_dict(state["target_sampler"])
 
     def _update_curriculum(self, dones: torch.Tensor) -> None:
         ec = self.cfg.env
@@ -443,6 +464,7 @@ class TrackingEnv(VecEnv):
         else:
             skills = ids % self.num_skills
         self._start_skill(ids, skills, None, random_time=True)
+        self.came_from[ids] = -1
         ids_np = ids.cpu().numpy()
         self.sim.randomize(ids_np)
         self._privileged()

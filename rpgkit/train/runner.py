@@ -412,8 +412,11 @@ class MultiExpertRunner:
         tracking = (means * weights).sum(-1) / weights.sum()  # weighted mean of the exp terms, in [0, 1]
         seen = counts > 0
         row["mean_tracking"] = float((tracking[seen] * counts[seen]).sum() / counts[seen].sum())
+        ts = env.target_sampler  # transitions into each skill: the share that failed before the next one
+        into_fail, into = ts.failures.sum(0), ts.transitions.sum(0)
         for m, s in enumerate(self.skills):
             row[f"{s}/samples"] = int(counts[m])
+            row[f"{s}/switch_fail_rate"] = float(into_fail[m] / into[m]) if into[m] > 0 else float("nan")
             row[f"{s}/tracking"] = float(tracking[m])
             row[f"{s}/reward"] = float(rewards.flatten()[skill.flatten() == m].mean()) if counts[m] else float("nan")
             for i, k in enumerate(TRACKING_TERMS):

@@ -129,3 +129,93 @@ class StartSampler:
         if f.shape != self.failure.shape:
             return  # another clip set: start the statistics afresh
         self.failure = f
+
+
+class TargetSampler:
+    """Which skill a transition hands a world to: uniform ``m' ~ U(M)`` (the paper), or failure-adaptive.
+
+    A uniform draw spends three quarters of the transitions on pairs the experts already master, while
+    one hard pair (a punch stance into the sword's side lunge) is met as rarely as the easy ones. The
+    adaptive sampler keeps, per ordered pair (a, b), moving averages of how many transitions a -> b
+    happened and how many of them ended in a failure before the world's next transition or reset, and
+    draws the target of a transition out of skill a with
+
+        p(b | a) = uniform_share / M + (1 - uniform_share) * (r(a, b) + floor) / sum_b' (r(a, b') + floor)
+
+    where ``r = failures / transitions`` is the pair's failure rate. The uniform share keeps every pair
+    in training (and its rate measured). Failures after a transition are the pair's, so the start-bin
+    sampler (:class:`StartSampler`) counts only failures of worlds that have not switched since reset:
+    otherwise a lunge missed after a switch would raise reset starts at the lunge, which a world reset
+    onto the reference passes easily.
+    """
+
+    MODES = ("uniform", "adaptive")
+
+    def __init__(self, num_skills: int, mode: str, uniform_share: float, ema: float, floor: float,
+                 device) -> None:
+        if mode not in self.MODES:
+            from rpgkit.errors import RpgkitError
+
+            raise RpgkitError(f"rpg.target_sampling: unknown mode {mode!r}; valid modes: {list(self.MODES)}")
+        self.mode, self.uniform_share, self.ema, self.floor = mode, uniform_share, ema, floor
+        self.num_skills, self.device = num_skills, device
+        M = num_skills
+        self.failures = torch.zeros(M, M, device=device)  # EMA per control step, [source, target]
+        self.transitions = torch.zeros(M, M, device=device)
+        self._fail_count = torch.zeros(M, M, device=device)
+        self._trans_count = torch.zeros(M, M, device=device)
+
+    @property
+    def adaptive(self) -> bool:
+        return self.mode == "adaptive"
+
+    def failure_rates(self) -> torch.Tensor:
+        """(M, M) failure share of the recent transitions source -> target (0 where none happened)."""
+        return self.failures / self.transitions.clamp(min=1e-6)
+
+    def probabilities(self) -> torch.Tensor:
+        """(M, M) target probabilities given the source (rows sum to 1)."""
+        M = self.num_skills
+        uniform = torch.full((M, M), 1.0 / M, device=self.device)
+        if not self.adaptive:
+            return uniform
+        w = self.failure_rates().clamp(max=1.0) + self.floor
+        total = w.sum(-1, keepdim=True)
+        adaptive = torch.where(total > 0, w / total.clamp(min=1e-12), uniform)  # no failures yet: uniform
+        u = self.uniform_share
+        return u * uniform + (1 - u) * adaptive
+
+    def sample(self, source: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(n,) long target skills for transitions out of ``source`` (n,)."""
+        if len(source) == 0:
+            return source.clone()
+        return torch.multinomial(self.probabilities()[source], 1, generator=generator).squeeze(-1)
+
+    def record_transitions(self, source: torch.Tensor, target: torch.Tensor) -> None:
+        self._count(self._trans_count, source, target)
+
+    def record_failures(self, source: torch.Tensor, target: torch.Tensor) -> None:
+        """Count terminations of worlds that tracked ``target`` since a transition out of ``source``."""
+        self._count(self._fail_count, source, target)
+
+    def _count(self, counts: torch.Tensor, source: torch.Tensor, target: torch.Tensor) -> None:
+        if len(source):
+            flat = source * self.num_skills + target
+            counts.view(-1).index_add_(0, flat, torch.ones(len(flat), device=self.device))
+
+    def update(self) -> None:
+        """Fold the counts since the last call into the moving averages (once per control step)."""
+        a = self.ema
+        self.failures = (1 - a) * self.failures + a * self._fail_count
+        self.transitions = (1 - a) * self.transitions + a * self._trans_count
+        self._fail_count.zero_()
+        self._trans_count.zero_()
+
+    def state_dict(self) -> dict:
+        return {"failures": self.failures.clone(), "transitions": self.transitions.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        f, t = state["failures"].to(self.device), state["transitions"].to(self.device)
+        if f.shape != self.failures.shape:
+            return  # another skill set: start the statistics afresh
+        self.failures, self.transitions = f, t
