@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 848
+  iterations: 177
   seed: 7
   device: cpu
   sim_backend: cpu
@@ -167,4 +167,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 6054128-dirty
+git_revision: ced8432
