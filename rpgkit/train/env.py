@@ -130,8 +130,9 @@ class TrackingEnv(VecEnv):
             raise RpgkitError(f"env.point_dist_limit: must be > 0 [m] or null, got {ec.point_dist_limit}")
         self.sampler = StartSampler(motion_lib.lengths, cfg.sampling, truncate=self.dt, device=dev)
         rc = cfg.rpg
-        self.target_sampler = TargetSampler(M, rc.target_sampling, rc.target_uniform_share, rc.target_ema,
-                                     rc.target_floor, dev)
+        self.target_sampler = TargetSampler(
+            M, rc.target_sampling, rc.target_uniform_share, rc.target_ema, rc.target_floor, dev
+        )
 
         # Per-world bookkeeping.
         self.skill = torch.arange(N, device=dev) % M
