@@ -184,7 +184,7 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 REPO = Path(__file__).resolve().parents[1]
 COMMITTED_RUN = REPO / "runs" / "rpg"
-COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # the gate over COMMITTED_RUN's experts (one bundle, clips inside)
+COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # a gate over phase 7 of COMMITTED_RUN (one bundle: experts, clips inside)
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
 # ASAP's locomotion policy, the paper's and issue 16's stance for the skill combo. rpgkit's own `stand`
 # catches the experts' moving states badly (a sword released mid-slash falls in it; docs/training.md).

@@ -1,15 +1,14 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 5000
-  seed: 7
+  iterations: 1000
+  seed: 8
   device: cpu
   sim_backend: cpu
   save_interval: 10
   torch_threads: 1
-  init_from: runs/rpg_p6
-  init_from_skills:
-    kick: runs/abl_kick_asap
+  init_from: runs/rpg
+  init_from_skills: null
   feedforward_init: null
   env:
     gains: pbhc
@@ -49,6 +48,10 @@ config:
     p_trans: 0.005
     p_jump: 0.01
     max_jump: 5
+    target_sampling: adaptive
+    target_uniform_share: 0.3
+    target_ema: 0.002
+    target_floor: 0.02
   sampling:
     mode: adaptive
     bin_s: 1.0
@@ -168,4 +171,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: aefd0df-dirty
+git_revision: 7b11c8c-dirty
