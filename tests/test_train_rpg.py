@@ -157,6 +157,8 @@ def test_adaptive_targets_send_transitions_to_the_pairs_that_fail():
     torch.testing.assert_close(t.probabilities(), p)
     with pytest.raises(Exception, match=r"rpg.target_sampling: unknown mode 'greedy'.*'uniform', 'adaptive'"):
         TargetSampler(3, "greedy", 0.3, 0.5, 0.0, "cpu")
+    with pytest.raises(Exception, match=r"rpg.target_uniform_share: out of range, got 1.5"):
+        TargetSampler(3, "adaptive", 1.5, 0.5, 0.0, "cpu")
 
 
 def test_env_counts_failures_after_a_switch_as_the_pairs_not_the_start_bins(lib):

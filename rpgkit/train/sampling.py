@@ -153,10 +153,14 @@ class TargetSampler:
 
     def __init__(self, num_skills: int, mode: str, uniform_share: float, ema: float, floor: float,
                  device) -> None:
-        if mode not in self.MODES:
-            from rpgkit.errors import RpgkitError
+        from rpgkit.errors import RpgkitError
 
+        if mode not in self.MODES:
             raise RpgkitError(f"rpg.target_sampling: unknown mode {mode!r}; valid modes: {list(self.MODES)}")
+        for name, value, ok in (("target_uniform_share", uniform_share, 0.0 <= uniform_share <= 1.0),
+                                ("target_ema", ema, 0.0 < ema <= 1.0), ("target_floor", floor, floor >= 0.0)):
+            if not ok:
+                raise RpgkitError(f"rpg.{name}: out of range, got {value} (share in [0, 1], ema in (0, 1], floor >= 0)")
         self.mode, self.uniform_share, self.ema, self.floor = mode, uniform_share, ema, floor
         self.num_skills, self.device = num_skills, device
         M = num_skills
