@@ -275,7 +275,8 @@ def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 
 def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
-    """The committed gate over those experts: `rpgkit eval` of the skills they complete, then the same deploy."""
+    """The committed gate (over phase 7's experts, carried in its bundle): `rpgkit eval` and the same deploy, on
+    the skills the trained_experts step found done."""
     done = ctx.get("done_skills", [])
     if not done:
         return {"skipped": "no committed expert completes its clip yet (see trained_experts)"}
@@ -285,8 +286,8 @@ def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
             "--json", cfg.out / "gate_tables.json", "--md", cfg.out / "gate_tables.md")
     deploy = _deploy_sim(cfg, COMMITTED_GATE, done, ctx["trained_script"], "gate_deploy")
     return {"run": str(COMMITTED_GATE), **deploy, "skills": _tracked_skills(cfg.out / "gate_tables.json", "gate"),
-            "note": "the gate blends the trained_experts step's experts (upper/lower body weights); "
-                    "trained_deploy switches them hard"}
+            "note": "the gate blends the phase-7 experts its bundle carries (upper/lower body weights); "
+                    "trained_deploy switches the committed experts (runs/rpg) hard"}
 
 
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
