@@ -188,3 +188,38 @@ def test_env_counts_failures_after_a_switch_as_the_pairs_not_the_start_bins(lib)
     assert seen_switch_fail and seen_reset_fail
     assert set(env.curriculum_state()["target_sampler"]) == {"failures", "transitions"}
     env.close()
+
+
+def test_switch_grace_ends_only_falls_just_after_a_transition(lib):
+    import dataclasses
+
+    cfg = tiny_cfg(p_trans=0.0, switch_grace=0.1)  # 5 control steps at 50 Hz
+    cfg = cfg.replace(env=dataclasses.replace(cfg.env, termination="relative", point_dist_limit=0.3))
+    env = TrackingEnv(lib, cfg)
+    assert env.grace_steps == 5
+    state = env.robot_state()
+    assert not env._terminations(state).any()  # reset onto the reference
+    # A reference 1 m to the side: every tracking check fires, a grace window lets the upright ones live.
+    env._ref = dataclasses.replace(env._ref, body_pos=env._ref.body_pos + torch.tensor([1.0, 0.0, 0.0]))
+    assert env._terminations(state).all()
+    env.since_switch[:] = torch.tensor([1, 5, 6, 1, 3, 5, 1 << 30, 0])
+    lying = state.root_pos.clone()
+    lying[3, 2] = 0.2  # pelvis under env.fall_height: a fall, grace or not
+    state = dataclasses.replace(state, root_pos=lying)
+    assert env._terminations(state).tolist() == [False, False, True, True, False, False, True, False]
+    env.close()
+    with pytest.raises(Exception, match=r"rpg.switch_grace: must be >= 0"):
+        TrackingEnv(lib, tiny_cfg(switch_grace=-1.0))
+
+
+def test_switch_grace_counts_from_the_transition(lib):
+    env = TrackingEnv(lib, tiny_cfg(p_trans=0.3, p_jump=0.0, switch_grace=0.1).replace(num_envs=16))
+    for _ in range(30):
+        before = env.since_switch.clone()
+        _, _, dones, ex = env.step(hold_actions(env))
+        sw = ex["switched"]
+        assert torch.all(env.since_switch[sw] == 0)
+        assert torch.all(env.since_switch[dones & ~sw] >= 1 << 30)
+        kept = ~sw & ~dones
+        assert torch.all(env.since_switch[kept] == before[kept] + 1)
+    env.close()

@@ -38,6 +38,12 @@ class RPGConfig:
             ``adaptive`` (more often to the pairs whose transitions fail; ``rpgkit.train.sampling.TargetSampler``).
         target_uniform_share / target_ema / target_floor: the adaptive draw's uniform share, the weight
             of the newest control step in its moving averages, and the rate added to every pair.
+        switch_grace: for this long after a transition [s] only a fall ends the episode (the root tilted
+            past ``env.tilt_limit`` or the pelvis under ``env.fall_height``), not the tracking-error
+            checks. The new reference's frame 0 can be far from the robot (a hand out of a punch, the
+            pelvis in mid-jump): without a grace window such transitions end at their first step and their
+            expert never practises the recovery that ``rpgkit eval`` asks for (its success rule starts
+            0.5 s after a switch). 0 (the default) keeps every check from the first step.
     """
 
     enabled: bool = True
@@ -48,6 +54,7 @@ class RPGConfig:
     target_uniform_share: float = 0.3
     target_ema: float = 0.002  # a horizon of ~500 control steps, like the start-bin sampler's
     target_floor: float = 0.02
+    switch_grace: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,8 @@ class EnvConfig:
         decimation: physics steps per control step (sim_dt 5 ms -> 50 Hz control).
         num_threads: simulation threads (None: all cores).
         tilt_limit: terminate when |projected gravity xy| exceeds it (PBHC 0.75).
+        fall_height: a pelvis under this height [m] has fallen (the evaluator's ``fall_height``); checked
+            inside a transition's grace window (``rpg.switch_grace``), where the tracking checks are off.
         height_limit: terminate when |root z - reference root z| exceeds it [m].
         body_dist_*: the "motion far" termination on any of the 27 points; the threshold starts at
             ``body_dist_start`` and moves towards ``body_dist_min`` by a factor ``1 -+ body_dist_degree``
@@ -94,6 +103,7 @@ class EnvConfig:
     num_threads: int | None = None
     tilt_limit: float = 0.75
     height_limit: float = 0.3
+    fall_height: float = 0.35
     body_dist_start: float = 1.5
     body_dist_min: float = 0.3
     body_dist_degree: float = 2.5e-5

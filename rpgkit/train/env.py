@@ -137,6 +137,11 @@ class TrackingEnv(VecEnv):
         # Per-world bookkeeping.
         self.skill = torch.arange(N, device=dev) % M
         self.came_from = torch.full((N,), -1, dtype=torch.long, device=dev)  # source of the last transition
+        # Control steps since the last transition (a large number after a reset: no grace window then).
+        self.since_switch = torch.full((N,), 1 << 30, dtype=torch.long, device=dev)
+        if not rc.switch_grace >= 0:
+            raise RpgkitError(f"rpg.switch_grace: must be >= 0 [s], got {rc.switch_grace}")
+        self.grace_steps = round(rc.switch_grace / self.dt)
         self.motion_id = torch.zeros(N, dtype=torch.long, device=dev)
         self.ref_time = torch.zeros(N, **f32)
         self.ref_yaw = torch.zeros(N, **f32)
@@ -195,6 +200,7 @@ class TrackingEnv(VecEnv):
         self.sim.step(targets)  # torch crosses to the backend (numpy, or DLPack for mjx)
         clock = self._tick("physics", clock)
         self.episode_length_buf += 1
+        self.since_switch += 1
         state = self.robot_state()  # the one conversion of this step (rows that reset are refreshed below)
 
         terminated = self._terminations(state)
@@ -250,6 +256,7 @@ class TrackingEnv(VecEnv):
         if len(sw_ids):
             self.target_sampler.record_transitions(self.skill[sw_ids], new_skill[sw_ids])
             self.came_from[sw_ids] = self.skill[sw_ids]
+            self.since_switch[sw_ids] = 0
             self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
         self.target_sampler.update()
         if len(done_ids):
@@ -373,6 +380,17 @@ class TrackingEnv(VecEnv):
         return total, terms
 
     def _terminations(self, s: RobotState) -> torch.Tensor:
+        out = self._tracking_terminations(s)
+        if self.grace_steps > 0:  # just after a transition: only a fall counts (RPGConfig.switch_grace)
+            grace = self.since_switch <= self.grace_steps
+            if grace.any():
+                ec = self.cfg.env
+                tilt = torch.linalg.norm(projected_gravity(s.root_quat)[:, :2], dim=-1) > ec.tilt_limit
+                fallen = tilt | (s.root_pos[:, 2] < ec.fall_height) | ~torch.isfinite(s.root_pos).all(-1)
+                out = torch.where(grace, fallen, out)
+        return out
+
+    def _tracking_terminations(self, s: RobotState) -> torch.Tensor:
         ec, ref = self.cfg.env, self._ref
         bad = ~torch.isfinite(s.root_pos).all(-1)
         if ec.termination == "relative":
@@ -466,6 +484,7 @@ class TrackingEnv(VecEnv):
             skills = ids % self.num_skills
         self._start_skill(ids, skills, None, random_time=True)
         self.came_from[ids] = -1
+        self.since_switch[ids] = 1 << 30
         ids_np = ids.cpu().numpy()
         self.sim.randomize(ids_np)
         self._privileged()
