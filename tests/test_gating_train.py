@@ -86,6 +86,9 @@ def test_gating_trains_only_the_gate_and_resumes(expert_run, tmp_path):
     rows3 = list(csv.DictReader((out / "metrics.csv").open()))
     assert float(rows3[-1]["penalty_scale"]) == pytest.approx(0.37, rel=1e-3)
     assert again.iteration == 3 and len((out / "metrics.csv").read_text().splitlines()) == 4
+    import yaml
+
+    assert yaml.safe_load((out / "config.yaml").read_text())["gating"]["iterations"] == 3  # the total
     # the committable policy.pt: the same gate and experts, without the training state
     slim = torch.load(out / "gating" / "policy.pt", weights_only=False)
     assert "training_state" not in slim and slim["iteration"] == 3

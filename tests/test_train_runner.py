@@ -136,7 +136,9 @@ def test_resume_continues_the_run(tmp_path):
     import yaml
 
     # the run remembers its motions, so `train gating` / `deploy` need no --motions
-    assert yaml.safe_load((tmp_path / "config.yaml").read_text())["motions"] == str(SAMPLE)
+    stored = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    assert stored["motions"] == str(SAMPLE)
+    assert stored["config"]["iterations"] == 2  # the run's total, not the resume's one more
     assert r.iteration == 2 and (tmp_path / "experts/punch/model_2.pt").is_file()
     assert len(list(csv.DictReader((tmp_path / "metrics.csv").open()))) == 2
     from rpgkit.errors import RpgkitError

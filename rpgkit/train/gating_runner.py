@@ -277,7 +277,7 @@ class GatingRunner:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         cfg, pc = self.cfg, self.cfg.ppo
-        self._open_logs()
+        self._open_logs(iterations)
         progress = Progress(
             TextColumn("[bold]gating iter {task.completed:.0f}/{task.total:.0f}"),
             BarColumn(),
@@ -359,12 +359,13 @@ class GatingRunner:
         return row
 
     # ------------------------------------------------------------------ logs and checkpoints
-    def _open_logs(self) -> None:
+    def _open_logs(self, iterations: int) -> None:
         from rpgkit.policy.checkpoint import git_revision
 
+        # ``iterations``: the total the run is heading for (a resume's ``--iterations`` counts from its start)
         self._log.write_config(
             {
-                "gating": self.cfg.to_dict(),
+                "gating": {**self.cfg.to_dict(), "iterations": self.iteration + iterations},
                 "skills": list(self.policy.skills),
                 **self.sources,
                 "git_revision": git_revision(),
@@ -523,9 +524,9 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
     if from_run:  # the run's manifest may have changed since the experts trained on it
         for s, c in zip(order, ckpts, strict=True):
             check_trained_clips(c, lib.motions, str(root / s), f"{stored}'s motions ({motions})")
+    experts = [ExpertPolicy(c) for c in ckpts]
     policy = GatedPolicy(
-        [ExpertPolicy(c) for c in ckpts],
-        GatingNetwork(ExpertPolicy(ckpts[0]).obs_dim + len(order), len(order), cfg.ppo.actor_hidden_dims),
+        experts, GatingNetwork(experts[0].obs_dim + len(order), len(order), cfg.ppo.actor_hidden_dims)
     )
     tcfg = tcfg.replace(
         num_envs=cfg.num_envs,

@@ -266,7 +266,7 @@ class MultiExpertRunner:
             for alg in self.algs:
                 alg.broadcast_parameters()
         if self.dist.is_main:
-            self._open_logs()
+            self._open_logs(iterations)
         obs = env.get_observations()
         start_it = self.iteration
         progress = Progress(
@@ -425,10 +425,11 @@ class MultiExpertRunner:
                 row[f"{s}/{k}"] = v
         return row
 
-    def _open_logs(self) -> None:
+    def _open_logs(self, iterations: int) -> None:
+        # ``iterations``: the total the run is heading for (a resume's ``--iterations`` counts from its start)
         self._log.write_config(
             {
-                "config": self.cfg.to_dict(),
+                "config": {**self.cfg.to_dict(), "iterations": self.iteration + iterations},
                 "skills": self.skills,
                 **({"motions": self.motions_source} if self.motions_source else {}),
                 "git_revision": git_revision(),
