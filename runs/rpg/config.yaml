@@ -1,8 +1,8 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 1000
-  seed: 8
+  iterations: 3000
+  seed: 9
   device: cpu
   sim_backend: cpu
   save_interval: 10
@@ -18,6 +18,7 @@ config:
     num_threads: 1
     tilt_limit: 0.75
     height_limit: 0.3
+    fall_height: 0.35
     body_dist_start: 1.5
     body_dist_min: 0.3
     body_dist_degree: 2.5e-05
@@ -52,6 +53,7 @@ config:
     target_uniform_share: 0.3
     target_ema: 0.002
     target_floor: 0.02
+    switch_grace: 0.5
   sampling:
     mode: adaptive
     bin_s: 1.0
@@ -171,4 +173,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 7b11c8c-dirty
+git_revision: dfdd6c6-dirty
