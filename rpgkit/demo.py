@@ -183,8 +183,9 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 
 REPO = Path(__file__).resolve().parents[1]
-COMMITTED_RUN = REPO / "runs" / "rpg"
-COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # a gate over phase 7 of COMMITTED_RUN (one bundle: experts, clips inside)
+# The selected RPG experts: phase 9 at iteration 450 (slim policies; the resumable run is runs/rpg, at 640).
+COMMITTED_RUN = REPO / "runs" / "rpg_p9_450"
+COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # a gate over phase 7's experts (one bundle: experts, clips inside)
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
 # ASAP's locomotion policy, the paper's and issue 16's stance for the skill combo. rpgkit's own `stand`
 # catches the experts' moving states badly (a sword released mid-slash falls in it; docs/training.md).
@@ -210,7 +211,7 @@ def _available_clips(quick: bool) -> list[ManifestEntry]:
 
 
 def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
-    """`rpgkit eval` of the committed experts (runs/rpg, trained for hours): which skills they complete."""
+    """`rpgkit eval` of the committed experts (runs/rpg_p9_450, trained for hours): which skills they complete."""
     import yaml
 
     if not (COMMITTED_RUN / "experts").is_dir():
@@ -223,7 +224,7 @@ def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
     manifest.write_text(yaml.safe_dump({"motions": entries}, sort_keys=False))
     ctx["trained_manifest"] = manifest
     ctx["durations"] = {c.skill: import_motion(c.file).duration for c in clips}  # cleaning keeps the frames
-    policies = ",".join(str(COMMITTED_RUN / "experts" / c.skill / "latest.pt") for c in clips)
+    policies = ",".join(str(COMMITTED_RUN / "experts" / c.skill / "policy.pt") for c in clips)
     args = ["eval", "--table", "tracking", "--method", f"rpg={policies}", "--motions", manifest,
             "--json", cfg.out / "trained_tables.json", "--md", cfg.out / "trained_tables.md"]
     if cfg.video:
@@ -287,7 +288,7 @@ def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
     deploy = _deploy_sim(cfg, COMMITTED_GATE, done, ctx["trained_script"], "gate_deploy")
     return {"run": str(COMMITTED_GATE), **deploy, "skills": _tracked_skills(cfg.out / "gate_tables.json", "gate"),
             "note": "the gate blends the phase-7 experts its bundle carries (upper/lower body weights); "
-                    "trained_deploy switches the committed experts (runs/rpg) hard"}
+                    "trained_deploy switches the committed experts (runs/rpg_p9_450) hard"}
 
 
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (
