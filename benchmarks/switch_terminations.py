@@ -50,19 +50,17 @@ def main() -> None:
         runner = MultiExpertRunner(env, cfg, run, log=False)
         runner.resume()
         N = env.num_envs
-        since = torch.full((N,), -1, dtype=torch.long)  # control steps since the last switch; -1: none
         hist: collections.Counter[int] = collections.Counter()
         switches = unswitched = 0
         obs = env.get_observations()
         for _ in range(args.steps):
-            obs, _, dones, extras = env.step(runner.act(obs, env.skill, stochastic=True)[0])
+            # the env's own counter, as its terminations see it (step() adds 1 first; a reset clears it)
+            since = env.since_switch + 1
+            obs, _, _, extras = env.step(runner.act(obs, env.skill, stochastic=True)[0])
             term, sw = extras["terminated"], extras["switched"]
-            active = since >= 0
-            since[active] += 1
-            hist.update(since[term & active].tolist())
-            unswitched += int((term & ~active).sum())
-            since[dones] = -1
-            since[sw] = 0
+            switched_before = since < env.since_switch.new_tensor(1 << 30)
+            hist.update(since[term & switched_before].tolist())
+            unswitched += int((term & ~switched_before).sum())
             switches += int(sw.sum())
         env.close()
     after = sum(hist.values())
