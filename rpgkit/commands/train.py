@@ -67,6 +67,23 @@ def register(app: typer.Typer) -> None:
                 f"checkpoints in {out / 'experts'}"
             )
 
+    @train_app.command("average")
+    def average(
+        run: Path = typer.Option(..., help="Expert run folder with model_<it>.pt checkpoints (`train experts --out`)."),
+        first: int = typer.Option(..., "--from", help="First iteration to average (inclusive)."),
+        last: int = typer.Option(..., "--to", help="Last iteration to average (inclusive)."),
+        every: int = typer.Option(1, help="Take every n-th saved checkpoint in the range."),
+        out: Path = typer.Option(..., help="New run folder: experts/<skill>/policy.pt and config.yaml."),
+    ) -> None:
+        """Average each expert's actor weights over a range of its checkpoints (stochastic weight averaging)."""
+        with user_errors():
+            from rpgkit.policy.averaging import write_averaged_run
+
+            done = write_averaged_run(run, out, first, last, every)
+            for skill, its in done.items():
+                typer.echo(f"{skill}: mean of {len(its)} checkpoints, iterations {its[0]}..{its[-1]}")
+            typer.echo(f"averaged experts in {out / 'experts'}")
+
     @train_app.command("gating")
     def gating(
         experts: Path = typer.Option(..., help="Expert run folder (`rpgkit train experts --out`)."),
