@@ -1,9 +1,10 @@
 """When do episodes end after a policy transition? A histogram of control steps since the last switch.
 
-Rolls a run's experts (stochastic actions, as in training) in the training env that the run's own
-config builds, optionally with another ``rpg.switch_grace``, and counts every termination by how many
-control steps had passed since the world's last transition (worlds that had not switched since reset
-are counted apart). A termination at step 1 is a transition its expert never got to act on.
+Rolls a run's experts (stochastic actions, as in training, or ``--deterministic`` means; the snapshot's
+or those of ``--iteration``) in the training env that the run's own config builds, optionally with
+another ``rpg.switch_grace``, and counts every termination by how many control steps had passed since
+the world's last transition (worlds that had not switched since reset are counted apart). A termination at
+step 1 is a transition its expert never got to act on.
 
     .venv/bin/python benchmarks/switch_terminations.py --run runs/rpg --steps 500 [--grace 0.5]
 
@@ -32,6 +33,9 @@ def main() -> None:
     ap.add_argument("--motions", default=str(REPO / "datasets/manifests/rpg_fight_clean.yaml"))
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--grace", type=float, default=None, help="rpg.switch_grace [s] (default: the run's)")
+    ap.add_argument("--iteration", type=int, default=None,
+                    help="roll the experts of experts/<skill>/model_<it>.pt instead of the snapshot's")
+    ap.add_argument("--deterministic", action="store_true", help="the action means (as the evaluator plays them)")
     args = ap.parse_args()
     from rpgkit.motionlib import MotionLib
     from rpgkit.train import TrainConfig
@@ -49,6 +53,12 @@ def main() -> None:
         env = TrackingEnv(lib, cfg.replace(iterations=1))
         runner = MultiExpertRunner(env, cfg, run, log=False)
         runner.resume()
+        if args.iteration is not None:
+            from rpgkit.safe_load import load_checkpoint
+
+            for m, skill in enumerate(runner.skills):
+                ck = load_checkpoint(Path(args.run) / "experts" / skill / f"model_{args.iteration}.pt")
+                runner.algs[m].actor.load_state_dict(ck["actor_state_dict"], strict=True)
         N = env.num_envs
         hist: collections.Counter[int] = collections.Counter()
         switches = unswitched = 0
@@ -56,7 +66,7 @@ def main() -> None:
         for _ in range(args.steps):
             # the env's own counter, as its terminations see it (step() adds 1 first; a reset clears it)
             since = env.since_switch + 1
-            obs, _, _, extras = env.step(runner.act(obs, env.skill, stochastic=True)[0])
+            obs, _, _, extras = env.step(runner.act(obs, env.skill, stochastic=not args.deterministic)[0])
             term, sw = extras["terminated"], extras["switched"]
             switched_before = since < env.since_switch.new_tensor(1 << 30)
             hist.update(since[term & switched_before].tolist())
@@ -64,7 +74,9 @@ def main() -> None:
             switches += int(sw.sum())
         env.close()
     after = sum(hist.values())
-    print(f"{args.run}: {N} worlds x {args.steps} steps, switch_grace {cfg.rpg.switch_grace} s, "
+    which = f"model_{args.iteration}" if args.iteration is not None else "snapshot"
+    mode = "deterministic" if args.deterministic else "stochastic"
+    print(f"{args.run} ({which}, {mode}): {N} worlds x {args.steps} steps, switch_grace {cfg.rpg.switch_grace} s, "
           f"{switches} transitions, {after} terminations after one ({after / max(switches, 1):.2f} per "
           f"transition), {unswitched} without one")
     lo = 1

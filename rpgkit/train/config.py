@@ -64,7 +64,10 @@ class EnvConfig:
     Attributes:
         gains / default_pose: ``rpgkit.robot`` presets; self_collision adds the capsules the collision
             penalty needs.
-        decimation: physics steps per control step (sim_dt 5 ms -> 50 Hz control).
+        sim_dt / decimation: the physics step [s] and physics steps per control step; their product must
+            be the paper's 20 ms control step (5 ms x 4, the default; 2.5 ms x 8 is nearer the evaluator's
+            1 kHz explicit PD loop at twice the physics cost). ``domain_rand.ctrl_delay_substeps`` counts
+            physics steps of ``sim_dt``.
         num_threads: simulation threads (None: all cores).
         tilt_limit: terminate when |projected gravity xy| exceeds it (PBHC 0.75).
         fall_height: a pelvis under this height [m] has fallen (the evaluator's ``fall_height``); checked
@@ -99,6 +102,7 @@ class EnvConfig:
     gains: str = "pbhc"
     default_pose: str = "pbhc"
     self_collision: bool = True
+    sim_dt: float = 0.005
     decimation: int = 4
     num_threads: int | None = None
     tilt_limit: float = 0.75

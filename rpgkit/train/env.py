@@ -44,6 +44,7 @@ from rpgkit.train.sampling import StartSampler, TargetSampler
 
 # Termination rules (``EnvConfig.termination``).
 TERMINATIONS = ("curriculum", "relative")
+CONTROL_DT = 0.02  # the paper's 50 Hz policy, which tracking_policy and the evaluator also assume
 # The reward term names come from the term table (re-exported here for older imports).
 REWARD_TERMS, PENALTY_TERMS = R.REWARD_TERMS, R.PENALTY_TERMS
 # RobotState fields read from the sim (``last_actions`` is the env's own buffer).
@@ -76,8 +77,12 @@ class TrackingEnv(VecEnv):
         self.lib = motion_lib
         self.device = cfg.device
         ec = cfg.env
+        if abs(ec.sim_dt * ec.decimation - CONTROL_DT) > 1e-9:
+            raise RpgkitError(f"env.sim_dt {ec.sim_dt} s x env.decimation {ec.decimation} must be the "
+                              f"{CONTROL_DT * 1000:.0f} ms control step (50 Hz), got {ec.sim_dt * ec.decimation} s")
         self.robot = load_robot(
-            cfg.robot, gains=ec.gains, default_pose=ec.default_pose, self_collision=ec.self_collision
+            cfg.robot, gains=ec.gains, default_pose=ec.default_pose, self_collision=ec.self_collision,
+            sim_dt=ec.sim_dt,
         )
         self.num_envs = N = cfg.num_envs
         self.num_actions = J = self.robot.num_joints
