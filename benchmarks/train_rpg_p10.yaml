@@ -7,6 +7,8 @@
 num_envs: 256
 torch_threads: 1
 save_interval: 10
+# runs/rpg_p9's model_*.pt files are local (git ignores them); a fresh checkout has the same actors, without
+# their critics, as `init_from: runs/rpg_p9_450`, and phase 10's own continuation in runs/rpg (--resume).
 init_from_skills:
   jump: runs/rpg_p9/experts/jump/model_450.pt
   punch: runs/rpg_p9/experts/punch/model_450.pt

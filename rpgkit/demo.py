@@ -183,7 +183,7 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 
 REPO = Path(__file__).resolve().parents[1]
-# The selected RPG experts: phase 9 at iteration 450 (slim policies; the resumable run is runs/rpg, at 640).
+# The selected RPG experts: phase 9 at iteration 450 (slim policies; the resumable run runs/rpg is phase 10).
 COMMITTED_RUN = REPO / "runs" / "rpg_p9_450"
 COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # a gate over phase 7's experts (one bundle: experts, clips inside)
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"

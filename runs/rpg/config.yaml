@@ -1,14 +1,18 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 3000
-  seed: 9
+  iterations: 190
+  seed: 10
   device: cpu
   sim_backend: cpu
   save_interval: 10
   torch_threads: 1
-  init_from: runs/rpg
-  init_from_skills: null
+  init_from: null
+  init_from_skills:
+    jump: runs/rpg_p9/experts/jump/model_450.pt
+    punch: runs/rpg_p9/experts/punch/model_450.pt
+    sword: runs/rpg_p9/experts/sword/model_450.pt
+    kick: runs/rpg_p9/experts/kick/model_450.pt
   feedforward_init: null
   env:
     gains: pbhc
@@ -157,7 +161,7 @@ config:
     gamma: 0.99
     lam: 0.95
     value_loss_coef: 1.0
-    entropy_coef: 0.01
+    entropy_coef: 0.0
     learning_rate: 0.0001
     max_grad_norm: 1.0
     schedule: adaptive
@@ -173,4 +177,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: dfdd6c6-dirty
+git_revision: 0e0302d
