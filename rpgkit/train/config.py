@@ -65,9 +65,9 @@ class EnvConfig:
         gains / default_pose: ``rpgkit.robot`` presets; self_collision adds the capsules the collision
             penalty needs.
         sim_dt / decimation: the physics step [s] and physics steps per control step; their product must
-            be the paper's 20 ms control step (5 ms x 4, the default; 2.5 ms x 8 is nearer the evaluator's
-            1 kHz explicit PD loop at twice the physics cost). ``domain_rand.ctrl_delay_substeps`` counts
-            physics steps of ``sim_dt``.
+            be the paper's 20 ms control step (5 ms x 4, the default; 2.5 ms x 8 doubles the physics cost
+            and did not raise the 1 kHz evaluator's Table II: docs/training.md, "Phase 10").
+            ``domain_rand.ctrl_delay_substeps`` counts physics steps of ``sim_dt``.
         num_threads: simulation threads (None: all cores).
         tilt_limit: terminate when |projected gravity xy| exceeds it (PBHC 0.75).
         fall_height: a pelvis under this height [m] has fallen (the evaluator's ``fall_height``); checked

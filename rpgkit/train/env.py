@@ -79,7 +79,7 @@ class TrackingEnv(VecEnv):
         ec = cfg.env
         if abs(ec.sim_dt * ec.decimation - CONTROL_DT) > 1e-9:
             raise RpgkitError(f"env.sim_dt {ec.sim_dt} s x env.decimation {ec.decimation} must be the "
-                              f"{CONTROL_DT * 1000:.0f} ms control step (50 Hz), got {ec.sim_dt * ec.decimation} s")
+                              f"{CONTROL_DT * 1000:.0f} ms control step (50 Hz), got {ec.sim_dt * ec.decimation:.6g} s")
         self.robot = load_robot(
             cfg.robot, gains=ec.gains, default_pose=ec.default_pose, self_collision=ec.self_collision,
             sim_dt=ec.sim_dt,
