@@ -103,7 +103,7 @@ def test_cli_writes_a_run_folder_that_loads_and_never_replaces_one(tmp_path):
     assert (got - src[0](obs)).abs().max() > 0 and (got - src[1](obs)).abs().max() > 0
     stored = yaml.safe_load((out / "config.yaml").read_text())
     assert stored["averaged"]["iterations"] == [2, 3] and stored["averaged"]["first"] == 2
-    assert (out / stored["motions"]).resolve() == SAMPLE.resolve()  # re-stored relative to the new folder
+    assert (out / stored["motions"]).resolve() == SAMPLE.resolve()  # absolute paths stay as they are
     # an existing folder (here: the source run itself) is refused, with nothing written
     before = sorted(p.relative_to(run) for p in run.rglob("*"))
     res = cli.invoke(app, ["train", "average", "--run", str(run), "--from", "2", "--to", "3", "--out", str(run)])
@@ -114,3 +114,18 @@ def test_cli_writes_a_run_folder_that_loads_and_never_replaces_one(tmp_path):
     res = cli.invoke(app, ["train", "average", "--run", str(run), "--from", "50", "--to", "60", "--out", str(bad)])
     assert res.exit_code == 2 and "saved iterations: 1..3" in res.output
     assert not bad.exists() and not list(tmp_path.glob(".bad.*"))
+
+
+def test_a_relative_motions_path_is_stored_relative_to_the_new_folder(tmp_path, monkeypatch):
+    import shutil
+
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(SAMPLE, tmp_path / "clip.npz")
+    train_experts("clip.npz", "runs/a", tiny_cfg().replace(iterations=2, save_interval=1), log=False)
+    assert yaml.safe_load(open("runs/a/config.yaml"))["motions"] == "../../clip.npz"
+    res = CliRunner().invoke(app, ["train", "average", "--run", "runs/a", "--from", "1", "--to", "2",
+                                   "--out", "elsewhere/deeper/b"])
+    assert res.exit_code == 0, res.output
+    stored = yaml.safe_load(open("elsewhere/deeper/b/config.yaml"))
+    assert stored["motions"] == "../../../clip.npz" and stored["averaged"]["run"] == "../../../runs/a"
+    assert set(load_experts("elsewhere/deeper/b")) == {"punch"}

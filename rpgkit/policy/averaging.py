@@ -121,9 +121,12 @@ def write_averaged_run(run_dir: str | os.PathLike, out: str | os.PathLike, first
         raise RpgkitError(f"--out {out} already exists; choose a new folder (an output never replaces a run)")
     doc = yaml.safe_load(cfg_path.read_text()) or {}
     skills = doc.get("skills") or sorted(p.name for p in (run_dir / "experts").iterdir() if p.is_dir())
+    if not skills:
+        raise RpgkitError(f"--run {run_dir}: experts/ holds no expert folder")
     averaged = {s: average_expert_files(run_checkpoints(run_dir / "experts" / s, first, last, every)) for s in skills}
-    if doc.get("motions"):
-        doc["motions"] = stored_path(resolve_stored(doc["motions"], run_dir), out)
+    stored = doc.get("motions")
+    if stored and not Path(os.path.expandvars(str(stored))).is_absolute():  # relative to the run: to out now
+        doc["motions"] = os.path.relpath(Path(resolve_stored(stored, run_dir)).resolve(), out.resolve())
     its = {s: ck["averaged_iterations"] for s, ck in averaged.items()}
     same = all(v == next(iter(its.values())) for v in its.values())
     doc["averaged"] = {"run": stored_path(run_dir, out), "first": first, "last": last, "every": every,
