@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 190
+  iterations: 490
   seed: 10
   device: cpu
   sim_backend: cpu
@@ -18,6 +18,7 @@ config:
     gains: pbhc
     default_pose: pbhc
     self_collision: true
+    sim_dt: 0.005
     decimation: 4
     num_threads: 1
     tilt_limit: 0.75
@@ -177,4 +178,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 0e0302d
+git_revision: 0b68ef0
