@@ -40,3 +40,11 @@ def resolve_stored(value: str, run_dir: str | os.PathLike) -> str:
         if candidate.exists():
             return str(candidate)
     return text
+
+
+def restored_path(value: str, run_dir: str | os.PathLike, new_dir: str | os.PathLike) -> str:
+    """A ``value`` that ``run_dir``'s config.yaml stores, as ``new_dir``'s config.yaml should store it:
+    a relative path relative to ``new_dir`` now; an absolute one (or ``${RPGKIT_DATA}/...``) unchanged."""
+    if str(value).startswith("${") or Path(os.path.expandvars(str(value))).is_absolute():
+        return str(value)  # ${RPGKIT_DATA} may be unset here and still set where the run is used
+    return os.path.relpath(Path(resolve_stored(value, run_dir)).resolve(), Path(new_dir).resolve())

@@ -60,7 +60,7 @@ def average_checkpoints(ckpts: Sequence[dict], names: Sequence[str] | None = Non
     ref, ref_name = ckpts[0], names[0]
     for ck, name in zip(ckpts[1:], names[1:], strict=True):
         for field in _MUST_MATCH:
-            if ck.get(field) != ref.get(field) and not _tensor_equal(ck.get(field), ref.get(field)):
+            if ck.get(field) != ref.get(field):  # plain lists and dicts in rpgkit's checkpoints
                 raise RpgkitError(f"{name}: field {field} differs from {ref_name}'s; only checkpoints of one "
                                   "expert (same skill, robot, observations and network) can be averaged")
         if set(ck["actor_state_dict"]) != set(ref["actor_state_dict"]):
@@ -88,12 +88,6 @@ def average_expert_files(paths: Sequence[str | os.PathLike]) -> dict:
     return average_checkpoints([load_expert_checkpoint(p) for p in paths], [str(p) for p in paths])
 
 
-def _tensor_equal(a, b) -> bool:
-    if isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor):
-        return a.shape == b.shape and bool(torch.equal(a, b))
-    return False
-
-
 def write_averaged_run(run_dir: str | os.PathLike, out: str | os.PathLike, first: int, last: int,
                        every: int = 1) -> dict[str, list[int]]:
     """Average each expert of the expert run ``run_dir`` over its checkpoints ``first..last`` into ``out``.
@@ -111,7 +105,7 @@ def write_averaged_run(run_dir: str | os.PathLike, out: str | os.PathLike, first
     import yaml
 
     from rpgkit.policy.checkpoint import atomic_torch_save
-    from rpgkit.run_paths import resolve_stored, stored_path
+    from rpgkit.run_paths import restored_path, stored_path
 
     run_dir, out = Path(run_dir), Path(out)
     cfg_path = run_dir / "config.yaml"
@@ -124,9 +118,8 @@ def write_averaged_run(run_dir: str | os.PathLike, out: str | os.PathLike, first
     if not skills:
         raise RpgkitError(f"--run {run_dir}: experts/ holds no expert folder")
     averaged = {s: average_expert_files(run_checkpoints(run_dir / "experts" / s, first, last, every)) for s in skills}
-    stored = doc.get("motions")
-    if stored and not Path(os.path.expandvars(str(stored))).is_absolute():  # relative to the run: to out now
-        doc["motions"] = os.path.relpath(Path(resolve_stored(stored, run_dir)).resolve(), out.resolve())
+    if doc.get("motions"):
+        doc["motions"] = restored_path(doc["motions"], run_dir, out)
     its = {s: ck["averaged_iterations"] for s, ck in averaged.items()}
     same = all(v == next(iter(its.values())) for v in its.values())
     doc["averaged"] = {"run": stored_path(run_dir, out), "first": first, "last": last, "every": every,
