@@ -187,3 +187,24 @@ def test_a_perturbation_changes_the_model_and_pushes_the_robot(clips):
     np.testing.assert_allclose(pushed.root_lin_vel_w[:25], unpushed.root_lin_vel_w[:25], atol=1e-9)  # none before
     nominal = Sim2SimRunner(clips).run(ReferenceHoldPolicy(), Schedule((0,)))
     assert np.abs(unpushed.root_lin_vel_w[:50] - nominal.root_lin_vel_w[:50]).max() > 0.02  # heavier, shifted torso
+
+
+def test_position_plant_is_the_same_pd_integrated_by_mujoco(clips):
+    """The training plant (MuJoCo position actuators, implicit damping) against the explicit PD loop:
+    the same controller, so the same motion within discretization error; gains are the policy's."""
+    policy = ReferenceHoldPolicy()
+    explicit = Sim2SimRunner(clips).run(policy, Schedule((1,)), stop_on_fall=False)
+    runner = Sim2SimRunner(clips, Sim2SimConfig(plant="position"))  # 1 kHz, as the explicit loop
+    assert runner.robot.config.actuator == "position"
+    implicit = runner.run(policy, Schedule((1,)), stop_on_fall=False)
+    act = runner.idx.actuator
+    np.testing.assert_allclose(runner.model.actuator_gainprm[act, 0], policy.control.kp)
+    np.testing.assert_allclose(-runner.model.actuator_biasprm[act, 2], policy.control.kd)
+    assert implicit.num_steps == explicit.num_steps
+    assert np.abs(implicit.root_pos[:, 2] - explicit.root_pos[:, 2]).max() < 0.03
+    assert np.abs(implicit.joint_pos - explicit.joint_pos).max() < 0.15
+    assert np.all(np.abs(implicit.torque) <= runner.robot.effort_limit + 1e-6)
+    # Not the same integrator: the two differ somewhere (the comparison above is not of one plant twice).
+    assert np.abs(implicit.joint_pos - explicit.joint_pos).max() > 1e-4
+    with pytest.raises(RpgkitError, match="unknown plant 'torque'.*'pd', 'position'"):
+        Sim2SimConfig(plant="torque")

@@ -33,6 +33,7 @@ from rpgkit.tracking.reference import ReferenceClip
 # Uniform noise half-widths at noise level 1 (HumanoidVerse's actor noise scales), physical units.
 NOISE_HALF_WIDTH = {"joint_pos": 0.01, "joint_vel": 1.0, "root_ang_vel_b": 0.3, "projected_gravity": 0.2}
 INIT_MODES = ("reference", "default")
+PLANTS = {"pd": "motor", "position": "position"}  # plant -> the robot's actuator mode
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,10 @@ class Sim2SimConfig:
         imu_body: body whose orientation and angular velocity the policy sees as ``root_quat``,
             ``projected_gravity`` and ``root_ang_vel_b`` (``pelvis``, as in training; ``torso_link``
             mimics a policy fed from the torso IMU).
+        plant: ``pd`` (the runner's explicit PD torque loop at ``sim_dt``, the default) or ``position``
+            (MuJoCo's position actuators with the policy's gains, damping integrated implicitly: the
+            training env's plant; use ``sim_dt: 0.005`` for its rate too). A diagnostic: it tells a
+            plant mismatch from the other sim-to-sim differences.
         ground_reference: shift each reference clip vertically so its supporting foot stands on the
             floor, as ``rpgkit train`` does (clips retargeted for another G1 description float or sink a
             few cm; ASAP's jump_forward clip floats 6.8 cm). Used by :func:`rpgkit.eval.evaluate`.
@@ -70,6 +75,7 @@ class Sim2SimConfig:
     seed: int = 0
     imu_body: str = "pelvis"
     ground_reference: bool = True
+    plant: str = "pd"
 
     @staticmethod
     def from_yaml(path, **overrides) -> Sim2SimConfig:
@@ -95,6 +101,8 @@ class Sim2SimConfig:
     def __post_init__(self) -> None:
         if self.init not in INIT_MODES:
             raise RpgkitError(f"unknown init mode {self.init!r}; valid modes: {list(INIT_MODES)}")
+        if self.plant not in PLANTS:
+            raise RpgkitError(f"unknown plant {self.plant!r}; valid plants: {list(PLANTS)}")
         if self.control_delay < 0 or self.obs_noise < 0 or self.friction <= 0:
             raise RpgkitError("control_delay and obs_noise must be >= 0 and friction > 0")
 
@@ -164,7 +172,8 @@ class Sim2SimRunner:
             raise RpgkitError("the sim2sim runner needs at least one reference clip")
         self.config = config
         self.clips = clips
-        robot = robot if robot is not None else load_robot(config.variant, actuator="motor", sim_dt=config.sim_dt)
+        if robot is None:
+            robot = load_robot(config.variant, actuator=PLANTS[config.plant], sim_dt=config.sim_dt)
         self.world = PdWorld(robot, sim_dt=config.sim_dt, friction=config.friction, imu_body=config.imu_body,
                              control_delay=config.control_delay, fall_tilt=config.fall_tilt,
                              fall_height=config.fall_height)

@@ -3,7 +3,13 @@
 MuJoCo runs at ``sim_dt`` with torque actuators; every physics step the world itself computes
 ``tau = clip(kp (q* - q) - kd qdot, -effort, effort)``, so gains, clipping and rates are exactly what
 the caller asks for. A new target can take effect ``control_delay`` seconds after it is given (the
-delay of a real control stack). The four steps every single-world loop needs:
+delay of a real control stack).
+
+A robot built with ``actuator="position"`` gives the *training* plant instead: MuJoCo's position
+actuators with the caller's gains, their damping integrated implicitly (``implicitfast``), as the
+training env steps them. It exists to tell a plant mismatch from other sim-to-sim differences.
+
+The four steps every single-world loop needs:
 
 - :meth:`PdWorld.reset`: a root pose and joint state (default: the default pose at the default root
   height), then the lowest foot contact sphere put on the floor;
@@ -37,7 +43,8 @@ class PdWorld:
     """One MuJoCo world of the G1 driven by an explicit PD loop (module docstring).
 
     Args:
-        robot: a G1 built with ``actuator="motor"`` (default: ``variant`` at ``sim_dt``).
+        robot: a G1 built with ``actuator="motor"`` (default: ``variant`` at ``sim_dt``), or with
+            ``actuator="position"`` for the training plant (module docstring).
         sim_dt: physics step [s].
         friction: sliding friction of the floor and the feet (None: the model's).
         imu_body: body whose orientation and angular velocity :meth:`measure` reports as the root's.
@@ -50,8 +57,11 @@ class PdWorld:
                  friction: float | None = None, imu_body: str = "pelvis", control_delay: float = 0.0,
                  fall_tilt: float = 0.8, fall_height: float = 0.35) -> None:
         self.robot = robot if robot is not None else load_robot(variant, actuator="motor", sim_dt=sim_dt)
-        if self.robot.config.actuator != "motor":
-            raise RpgkitError("a PD world closes its own PD loop: build the robot with actuator='motor'")
+        if self.robot.config.actuator not in ("motor", "position"):
+            raise RpgkitError(f"a PD world needs actuator 'motor' (explicit PD) or 'position' (MuJoCo's PD), "
+                              f"got {self.robot.config.actuator!r}")
+        self.implicit = self.robot.config.actuator == "position"
+        self._gains: tuple[np.ndarray, np.ndarray] | None = None
         self.sim_dt, self.fall_tilt, self.fall_height = sim_dt, fall_tilt, fall_height
         self.model = copy.deepcopy(self.robot.mj_model)
         self.model.opt.timestep = sim_dt
@@ -129,15 +139,32 @@ class PdWorld:
         self._pending.append((self.physics_steps + self._delay_steps, np.asarray(joint_target, dtype=np.float64)))
         effort = self.robot.effort_limit
         tau_sum = np.zeros(len(self._target))
+        if self.implicit:
+            self._set_gains(np.asarray(kp, dtype=np.float64), np.asarray(kd, dtype=np.float64))
         for _ in range(substeps):
             while self._pending and self._pending[0][0] <= self.physics_steps:
                 self._target = self._pending.popleft()[1]
-            tau = np.clip(kp * (self._target - d.qpos[self._qpos]) - kd * d.qvel[self._qvel], -effort, effort)
-            d.ctrl[self._act] = tau
-            mujoco.mj_step(m, d)
+            if self.implicit:  # MuJoCo evaluates the PD (forcerange clips it); report the force it applied
+                d.ctrl[self._act] = self._target
+                mujoco.mj_step(m, d)
+                tau = d.actuator_force[self._act]
+            else:
+                tau = np.clip(kp * (self._target - d.qpos[self._qpos]) - kd * d.qvel[self._qvel], -effort, effort)
+                d.ctrl[self._act] = tau
+                mujoco.mj_step(m, d)
             tau_sum += tau
             self.physics_steps += 1
         return tau_sum / max(substeps, 1)
+
+    def _set_gains(self, kp: np.ndarray, kd: np.ndarray) -> None:
+        """Write the position actuators' gains (only when they change: a policy's gains are constant)."""
+        if self._gains is not None and np.array_equal(self._gains[0], kp) and np.array_equal(self._gains[1], kd):
+            return
+        act = self.idx.actuator
+        self.model.actuator_gainprm[act, 0] = kp
+        self.model.actuator_biasprm[act, 1] = -kp
+        self.model.actuator_biasprm[act, 2] = -kd
+        self._gains = (kp.copy(), kd.copy())
 
     def fallen(self) -> bool:
         """Pelvis below ``fall_height`` or tilted past ``fall_tilt`` (horizontal projected gravity)."""
