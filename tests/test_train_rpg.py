@@ -223,3 +223,60 @@ def test_switch_grace_counts_from_the_transition(lib):
         kept = ~sw & ~dones
         assert torch.all(env.since_switch[kept] == before[kept] + 1)
     env.close()
+
+
+def test_adaptive_switch_timing_leaves_a_clip_more_often_where_its_transitions_fail():
+    from rpgkit.train.sampling import SwitchTimeSampler
+
+    lengths = torch.tensor([2.0, 1.0])  # clip 0: four 0.5 s bins; clip 1: two
+    s = SwitchTimeSampler(lengths, 0.01, "adaptive", 0.5, uniform_share=0.3, ema=0.5, floor=0.0,
+                          max_scale=4.0, device="cpu")
+    torch.testing.assert_close(s.scales(), torch.tensor([[1.0, 1, 1, 1], [1, 1, 0, 0]]))  # no data: p_trans
+    for _ in range(10):  # 8 transitions out of every bin of clip 0; half of those out of bin 2 fail
+        times = torch.tensor([0.25, 0.75, 1.25, 1.75]).repeat(8)
+        s.record_transitions(torch.zeros(32, dtype=torch.long), times)
+        s.record_failures(torch.zeros(4, dtype=torch.long), torch.full((4,), 1.3))
+        s.update()
+    scale = s.scales()
+    # rate 0.5 in bin 2, 0 elsewhere: w / mean(w) = 4 there, 0 elsewhere -> 0.3 + 0.7 * 4 = 3.1 and 0.3
+    torch.testing.assert_close(scale[0], torch.tensor([0.3, 0.3, 3.1, 0.3]), atol=1e-3, rtol=0)
+    assert float(scale[0].mean()) == pytest.approx(1.0, abs=1e-3)  # the clip's mean rate stays p_trans
+    torch.testing.assert_close(scale[1], torch.tensor([1.0, 1.0, 0.0, 0.0]))  # clip 1: no data
+    g = torch.Generator().manual_seed(0)
+    n = 40000
+    hard = s.draw(torch.zeros(n, dtype=torch.long), torch.full((n,), 1.4), g).float().mean()
+    easy = s.draw(torch.zeros(n, dtype=torch.long), torch.full((n,), 0.1), g).float().mean()
+    assert abs(float(hard) - 0.031) < 0.003 and abs(float(easy) - 0.003) < 0.0012
+    capped = SwitchTimeSampler(lengths, 0.01, "adaptive", 0.5, 0.0, 0.5, 0.0, max_scale=2.0, device="cpu")
+    capped.load_state_dict(s.state_dict())  # resume
+    assert float(capped.scales()[0, 2]) == pytest.approx(2.0)
+    uniform = SwitchTimeSampler(lengths, 0.01, "uniform", 0.5, 0.3, 0.5, 0.0, 4.0, "cpu")
+    uniform.load_state_dict(s.state_dict())
+    torch.testing.assert_close(uniform.scales()[0], torch.ones(4))
+    with pytest.raises(Exception, match=r"rpg.switch_timing: unknown mode 'early'.*'uniform', 'adaptive'"):
+        SwitchTimeSampler(lengths, 0.01, "early", 0.5, 0.3, 0.5, 0.0, 4.0, "cpu")
+
+
+def test_env_records_where_its_transitions_left_and_which_failed(lib):
+    cfg = tiny_cfg(p_trans=0.05, p_jump=0.0, switch_timing="adaptive", target_ema=1.0)
+    env = TrackingEnv(lib, cfg.replace(num_envs=16))
+    timer = env.switch_timer
+    seen_fail = False
+    for _ in range(80):
+        motion, time_now = env.motion_id.clone(), env.ref_time.clone()
+        left_motion, left_time, came_from = env.left_motion.clone(), env.left_time.clone(), env.came_from.clone()
+        _, _, _, ex = env.step(torch.zeros(16, env.num_actions))  # zero actions: the robot falls
+        sw = ex["switched"]
+        expect = torch.zeros_like(timer.transitions)  # ema 1: the last step's counts
+        for c, t in zip(motion[sw].tolist(), time_now[sw].tolist(), strict=True):
+            expect[c, timer.bin_of(torch.tensor([c]), torch.tensor([t]))] += 1
+        torch.testing.assert_close(timer.transitions, expect)
+        after = ex["terminated"] & (came_from >= 0)
+        fails = torch.zeros_like(timer.failures)
+        for c, t in zip(left_motion[after].tolist(), left_time[after].tolist(), strict=True):
+            fails[c, timer.bin_of(torch.tensor([c]), torch.tensor([t]))] += 1
+        torch.testing.assert_close(timer.failures, fails)
+        seen_fail |= bool(after.any())
+    assert seen_fail
+    assert set(env.curriculum_state()["switch_timer"]) == {"failures", "transitions"}
+    env.close()

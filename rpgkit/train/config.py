@@ -44,6 +44,11 @@ class RPGConfig:
             pelvis in mid-jump): without a grace window such transitions end at their first step and their
             expert never practises the recovery that ``rpgkit eval`` asks for (its success rule starts
             0.5 s after a switch). 0 (the default) keeps every check from the first step.
+        switch_timing: when transitions happen: ``uniform`` (the paper: ``p_trans`` at every step) or
+            ``adaptive`` (``p_trans`` scaled up, at most ``switch_timing_max_scale`` times, in the
+            ``switch_timing_bin_s`` bins of a clip whose transitions fail, down elsewhere; the clip's mean
+            rate stays ``p_trans``; it shares ``target_uniform_share``, ``target_ema`` and ``target_floor``;
+            ``rpgkit.train.sampling.SwitchTimeSampler``).
     """
 
     enabled: bool = True
@@ -55,6 +60,9 @@ class RPGConfig:
     target_ema: float = 0.002  # a horizon of ~500 control steps, like the start-bin sampler's
     target_floor: float = 0.02
     switch_grace: float = 0.0
+    switch_timing: str = "uniform"
+    switch_timing_bin_s: float = 0.5
+    switch_timing_max_scale: float = 4.0
 
 
 @dataclass(frozen=True)

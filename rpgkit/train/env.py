@@ -40,7 +40,7 @@ from rpgkit.tracking.rotations import quat_rotate_inverse
 from rpgkit.train import rewards as R
 from rpgkit.train.config import TrainConfig
 from rpgkit.train.rpg import rpg_episode_steps, skill_durations
-from rpgkit.train.sampling import StartSampler, TargetSampler
+from rpgkit.train.sampling import StartSampler, SwitchTimeSampler, TargetSampler
 
 # Termination rules (``EnvConfig.termination``).
 TERMINATIONS = ("curriculum", "relative")
@@ -138,10 +138,16 @@ class TrackingEnv(VecEnv):
         self.target_sampler = TargetSampler(
             M, rc.target_sampling, rc.target_uniform_share, rc.target_ema, rc.target_floor, dev
         )
+        self.switch_timer = SwitchTimeSampler(
+            motion_lib.lengths, rc.p_trans, rc.switch_timing, rc.switch_timing_bin_s, rc.target_uniform_share,
+            rc.target_ema, rc.target_floor, rc.switch_timing_max_scale, dev,
+        )
 
         # Per-world bookkeeping.
         self.skill = torch.arange(N, device=dev) % M
         self.came_from = torch.full((N,), -1, dtype=torch.long, device=dev)  # source of the last transition
+        self.left_motion = torch.zeros(N, dtype=torch.long, device=dev)  # ... its clip and reference time [s]
+        self.left_time = torch.zeros(N, **f32)
         # Control steps since the last transition (a large number after a reset: no grace window then).
         self.since_switch = torch.full((N,), 1 << 30, dtype=torch.long, device=dev)
         if not rc.switch_grace >= 0:
@@ -215,12 +221,15 @@ class TrackingEnv(VecEnv):
         src = self.came_from[failed]
         after = src >= 0  # failed since a transition: the pair's failure
         self.target_sampler.record_failures(src[after], self.skill[failed[after]])
+        if self.switch_timer.adaptive:
+            self.switch_timer.record_failures(self.left_motion[failed[after]], self.left_time[failed[after]])
         if self.target_sampler.adaptive:  # ... and not the start bin's (TargetSampler's docstring)
             failed = failed[~after]
         self.sampler.record_failures(self.motion_id[failed], self.ref_time[failed])
         self.sampler.update()
 
         # Reference time: +1 step, or +k with probability p_jump.
+        tracked_time = self.ref_time
         if self.rpg.enabled:
             k = schedulers.time_jump(self.num_envs, self.rpg.p_jump, self.rpg.max_jump, self.gen, dev)
         else:
@@ -229,7 +238,13 @@ class TrackingEnv(VecEnv):
         clip_end = self.ref_time > self.lib.lengths[self.motion_id] - 1e-4  # the clip's last frame was the target
         switched = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
         if self.rpg.enabled:
-            drawn, new_skill = schedulers.transition(self.skill, self.num_skills, self.rpg.p_trans, self.gen)
+            if self.switch_timer.adaptive:  # the moment from the failure-scaled rate, the target as the paper's
+                drawn = self.switch_timer.draw(self.motion_id, tracked_time, self.gen)
+                new_skill = torch.where(
+                    drawn, torch.randint(self.num_skills, drawn.shape, generator=self.gen, device=dev), self.skill
+                )
+            else:
+                drawn, new_skill = schedulers.transition(self.skill, self.num_skills, self.rpg.p_trans, self.gen)
             if self.target_sampler.adaptive:
                 new_skill = self.skill.clone()
                 ids = torch.nonzero(drawn | clip_end).flatten()
@@ -261,9 +276,14 @@ class TrackingEnv(VecEnv):
         if len(sw_ids):
             self.target_sampler.record_transitions(self.skill[sw_ids], new_skill[sw_ids])
             self.came_from[sw_ids] = self.skill[sw_ids]
+            self.left_motion[sw_ids], self.left_time[sw_ids] = self.motion_id[sw_ids], tracked_time[sw_ids]
+            if self.switch_timer.adaptive:
+                self.switch_timer.record_transitions(self.motion_id[sw_ids], tracked_time[sw_ids])
             self.since_switch[sw_ids] = 0
             self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
         self.target_sampler.update()
+        if self.switch_timer.adaptive:
+            self.switch_timer.update()
         if len(done_ids):
             self._reset(done_ids)
         pushed = self._push()
@@ -424,6 +444,7 @@ class TrackingEnv(VecEnv):
             "mean_episode_length": self.mean_episode_length,
             "start_sampler": self.sampler.state_dict(),
             "target_sampler": self.target_sampler.state_dict(),
+            "switch_timer": self.switch_timer.state_dict(),
         }
 
     def load_curriculum_state(self, state: dict) -> None:
@@ -434,6 +455,8 @@ class TrackingEnv(VecEnv):
             self.sampler.load_state_dict(state["start_sampler"])
         if "target_sampler" in state:
             self.target_sampler.load_state_dict(state["target_sampler"])
+        if "switch_timer" in state:
+            self.switch_timer.load_state_dict(state["switch_timer"])
 
     def _update_curriculum(self, dones: torch.Tensor) -> None:
         ec = self.cfg.env

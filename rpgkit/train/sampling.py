@@ -223,3 +223,99 @@ class TargetSampler:
         if f.shape != self.failures.shape:
             return  # another skill set: start the statistics afresh
         self.failures, self.transitions = f, t
+
+
+class SwitchTimeSampler:
+    """When a transition happens: at the paper's constant rate, or more often where transitions fail.
+
+    The paper draws a transition with probability ``p_trans`` at every control step, so the moments of
+    a clip that leave the robot in a hard state for the next expert (a punch's lunge, the crouch of a
+    jump) are left as rarely as the easy ones. The evaluator's Table II falls cluster there: for runs/rpg
+    at 343 (on the training plant), 7 of the 8 failed punch -> sword trials switched out of the punch
+    between 2.4 and 3.2 s (docs/training.md, "Switch timing"). The adaptive mode keeps, per source clip
+    ``c`` and bin ``b`` of ``bin_s`` seconds, moving averages of the transitions that left ``c`` in ``b``
+    and of those that failed before the world's next transition or reset, and switches with the per-step probability
+
+        p(c, b) = p_trans * min(max_scale, u + (1 - u) * w(c, b) / mean_b' w(c, b')),   w = r + floor
+
+    (``r`` = failures / transitions), so a clip's mean rate over its bins stays ``p_trans`` while its
+    hard moments are left up to ``max_scale`` times as often. ``uniform`` is the paper's constant rate.
+    """
+
+    MODES = ("uniform", "adaptive")
+
+    def __init__(self, lengths: torch.Tensor, p_trans: float, mode: str, bin_s: float, uniform_share: float,
+                 ema: float, floor: float, max_scale: float, device) -> None:
+        from rpgkit.errors import RpgkitError
+
+        if mode not in self.MODES:
+            raise RpgkitError(f"rpg.switch_timing: unknown mode {mode!r}; valid modes: {list(self.MODES)}")
+        if not bin_s > 0 or not max_scale >= 1.0:
+            raise RpgkitError(f"rpg.switch_timing_bin_s must be > 0 and rpg.switch_timing_max_scale >= 1, "
+                              f"got {bin_s} and {max_scale}")
+        self.mode, self.p_trans, self.bin_s = mode, p_trans, bin_s
+        self.uniform_share, self.ema, self.floor, self.max_scale = uniform_share, ema, floor, max_scale
+        self.device = device
+        lengths = lengths.to(device).float()
+        self.num_bins = torch.clamp(torch.ceil(lengths / bin_s), min=1).long()  # (C,)
+        C, B = len(lengths), int(self.num_bins.max())
+        self.max_bins = B
+        self.valid = torch.arange(B, device=device)[None, :] < self.num_bins[:, None]  # (C, B)
+        self.failures = torch.zeros(C, B, device=device)
+        self.transitions = torch.zeros(C, B, device=device)
+        self._fail_count = torch.zeros(C, B, device=device)
+        self._trans_count = torch.zeros(C, B, device=device)
+
+    @property
+    def adaptive(self) -> bool:
+        return self.mode == "adaptive"
+
+    def bin_of(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+        b = torch.floor(times / self.bin_s).long()
+        return torch.minimum(b.clamp(min=0), self.num_bins[clips] - 1)
+
+    def scales(self) -> torch.Tensor:
+        """(C, B) multiplier of ``p_trans`` in each bin (1 everywhere in ``uniform`` mode)."""
+        valid = self.valid.float()
+        if not self.adaptive:
+            return valid
+        w = (self.failures / self.transitions.clamp(min=1e-6)).clamp(max=1.0) + self.floor
+        w = w * valid
+        mean = w.sum(-1, keepdim=True) / valid.sum(-1, keepdim=True)
+        rel = torch.where(mean > 0, w / mean.clamp(min=1e-12), valid)  # no failures yet: constant rate
+        u = self.uniform_share
+        return (u + (1 - u) * rel).clamp(max=self.max_scale) * valid
+
+    def draw(self, clips: torch.Tensor, times: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(N,) bool: which worlds, tracking ``clips`` at reference ``times`` [s], switch this step."""
+        p = self.p_trans * self.scales()[clips, self.bin_of(clips, times)]
+        return torch.rand(len(clips), generator=generator, device=self.device) < p
+
+    def record_transitions(self, clips: torch.Tensor, times: torch.Tensor) -> None:
+        self._count(self._trans_count, clips, times)
+
+    def record_failures(self, clips: torch.Tensor, times: torch.Tensor) -> None:
+        """Count terminations of worlds whose last transition left ``clips`` at ``times`` [s]."""
+        self._count(self._fail_count, clips, times)
+
+    def _count(self, counts: torch.Tensor, clips: torch.Tensor, times: torch.Tensor) -> None:
+        if len(clips):
+            flat = clips * self.max_bins + self.bin_of(clips, times)
+            counts.view(-1).index_add_(0, flat, torch.ones(len(flat), device=self.device))
+
+    def update(self) -> None:
+        """Fold the counts since the last call into the moving averages (once per control step)."""
+        a = self.ema
+        self.failures = (1 - a) * self.failures + a * self._fail_count
+        self.transitions = (1 - a) * self.transitions + a * self._trans_count
+        self._fail_count.zero_()
+        self._trans_count.zero_()
+
+    def state_dict(self) -> dict:
+        return {"failures": self.failures.clone(), "transitions": self.transitions.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        f, t = state["failures"].to(self.device), state["transitions"].to(self.device)
+        if f.shape != self.failures.shape:
+            return  # another clip set: start the statistics afresh
+        self.failures, self.transitions = f, t
