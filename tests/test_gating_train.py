@@ -245,3 +245,25 @@ def test_the_gate_tracks_the_clips_grounded_as_its_experts_were_trained(expert_r
             np.testing.assert_allclose(m.meta["ground_offset_m"], dz, atol=1e-9)
     finally:
         env.close()
+
+
+def test_a_gate_stores_its_experts_motions_relative_to_its_own_folder(expert_run, tmp_path):
+    """An expert run stores its motions relative to itself (as `rpgkit train experts` does); the gate's
+    config.yaml must re-store them relative to the gate's folder, not as the absolute path they resolved to."""
+    import shutil
+
+    from rpgkit.run_paths import resolve_stored
+
+    experts = tmp_path / "runs" / "experts_run"
+    shutil.copytree(expert_run, experts)
+    run = yaml.safe_load((experts / "config.yaml").read_text())
+    run["motions"] = "motions.yaml"
+    (experts / "config.yaml").write_text(yaml.safe_dump(run))
+    out = tmp_path / "runs" / "gates" / "g"
+    train_gating(experts, out, _cfg(iterations=1), log=False)
+    stored = yaml.safe_load((out / "config.yaml").read_text())["motions"]
+    assert stored == "../../experts_run/motions.yaml"
+    assert Path(resolve_stored(stored, out)).resolve() == (experts / "motions.yaml").resolve()
+    again = train_gating(experts, out, _cfg(iterations=1), resume=True, log=False)
+    assert again.iteration == 2
+    assert yaml.safe_load((out / "config.yaml").read_text())["motions"] == stored

@@ -42,7 +42,7 @@ from torch import nn
 
 from rpgkit.errors import RpgkitError
 from rpgkit.policy.gating import GatedPolicy, GatingNetwork, read_bundle, save_gated_bundle
-from rpgkit.run_paths import resolve_stored, stored_path
+from rpgkit.run_paths import resolve_stored, restored_path, stored_path
 from rpgkit.train.config import GatingConfig
 from rpgkit.train.gate_env import GateEnv
 from rpgkit.train.overlap import start_distribution
@@ -460,10 +460,14 @@ def train_gating(
     elif (out / "gating" / "latest.pt").is_file():
         raise RpgkitError(f"{out} already holds a gating run; pass --resume to continue it or choose another --out")
     torch.set_num_threads(cfg.torch_threads)
+    given = motions
     env, policy, ckpts, chosen, motions = build_gating_env(experts_dir, cfg, motions, skills)
     runner = GatingRunner(env, policy, cfg, out, ckpts, chosen, log=log)
     runner.sources = {k: stored_path(v, out) if isinstance(v, (str, os.PathLike)) else str(v)
                       for k, v in (("experts", experts_dir), ("motions", motions))}
+    if given is None:  # the expert run's own entry, re-stored for this folder (not the absolute path it resolved to)
+        run_motions = (yaml.safe_load((Path(experts_dir) / "config.yaml").read_text()) or {})["motions"]
+        runner.sources["motions"] = restored_path(run_motions, experts_dir, out)
     if resume:
         runner.resume()
     from rpgkit.train.snapshot import saved_on_interrupt

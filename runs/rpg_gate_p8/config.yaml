@@ -81,5 +81,5 @@ skills:
 - sword
 - kick
 experts: ../rpg
-motions: /work/main/datasets/manifests/rpg_fight_clean.yaml
+motions: ../../datasets/manifests/rpg_fight_clean.yaml
 git_revision: f142cea-dirty

@@ -81,5 +81,5 @@ skills:
 - sword
 - kick
 experts: ../rpg_p9_450
-motions: /work/main/datasets/manifests/rpg_fight_clean.yaml
+motions: ../../datasets/manifests/rpg_fight_clean.yaml
 git_revision: 4411fe9-dirty
