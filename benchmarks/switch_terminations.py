@@ -54,10 +54,14 @@ def main() -> None:
         runner = MultiExpertRunner(env, cfg, run, log=False)
         runner.resume()
         if args.iteration is not None:
-            from rpgkit.safe_load import load_checkpoint
+            from rpgkit.errors import RpgkitError
+            from rpgkit.policy.checkpoint import load_expert_checkpoint
 
             for m, skill in enumerate(runner.skills):
-                ck = load_checkpoint(Path(args.run) / "experts" / skill / f"model_{args.iteration}.pt")
+                path = Path(args.run) / "experts" / skill / f"model_{args.iteration}.pt"
+                ck = load_expert_checkpoint(path)  # one clear error for a missing file or field
+                if ck["skill"] != skill:
+                    raise RpgkitError(f"{path}: field 'skill' is {ck['skill']!r}, expected {skill!r}")
                 runner.algs[m].actor.load_state_dict(ck["actor_state_dict"], strict=True)
         N = env.num_envs
         hist: collections.Counter[int] = collections.Counter()
