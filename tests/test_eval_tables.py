@@ -123,8 +123,14 @@ def test_cli_all_tables_json_md_plots(tmp_path):
     assert r["tracking"]["hold"]["stand"]["success"] == 1.0
     assert r["tracking"]["zero"]["stand"]["success"] == 0.0  # ASAP gains, no balance: falls
     assert r["success"]["hold"]["stand"]["wait"] == 1.0 and r["success"]["zero"]["wait"]["stand"] == 0.0
-    assert r["transitions"]["zero"]["wait"]["stand"] == {"success": 0.0, "survived": 0.0, "lost_tracking": 0.0,
-                                                         "n": 2}
+    zero = r["transitions"]["zero"]["wait"]["stand"]
+    assert {k: zero[k] for k in ("success", "survived", "lost_tracking", "n")} == {
+        "success": 0.0, "survived": 0.0, "lost_tracking": 0.0, "n": 2}
+    # per trial: its switch time in the window of wait's clip, and a fall after it (zero actions fall)
+    assert len(zero["trials"]) == 2
+    for t in zero["trials"]:
+        assert 0.2 * 1.2 - 0.02 <= t["switch_time"] <= 0.8 * 1.2 + 0.02 and t["success"] == t["survived"] == 0.0
+        assert t["fail_time"] is not None and t["fail_time"] > 0
     assert isinstance(r["smoothness"]["hold"]["wait"]["stand"], float)
     assert "**Table II" in (out / "r.md").read_text()
     res = CliRunner().invoke(app, ["eval", "--method", "hold=hold", "--motions", str(tmp_path / "clips" / "stand.npz"),

@@ -160,7 +160,7 @@ class Evaluation:
     rollouts: dict  # (method, kind, a, b, trial) -> Rollout, kept for plots and videos
     switch_window: tuple[float, float] = (0.2, 0.8)
     rule: metrics.SuccessRule = metrics.SuccessRule()
-    transitions: dict = dataclasses.field(default_factory=dict)  # method -> a -> b -> outcome rates
+    transitions: dict = dataclasses.field(default_factory=dict)  # method -> a -> b -> outcome rates, trials
     success_perturbed: dict = dataclasses.field(default_factory=dict)  # the same under --perturb
     transitions_perturbed: dict = dataclasses.field(default_factory=dict)
     tracking_perturbed: dict = dataclasses.field(default_factory=dict)  # method -> skill -> mean metrics
@@ -358,7 +358,7 @@ def _collect(methods, names, tables, n, seed, config, switch_window, rule, resul
         elif tr.kind == "tracking":
             tracking_perturbed.setdefault(m, {}).setdefault(a, []).append(hit)
         else:
-            groups.setdefault((m, a, b, tr.perturbed), []).append(hit)
+            groups.setdefault((m, a, b, tr.perturbed), []).append((tr, hit))
     perturbed_means: dict = {}
     for m, per in tracking_perturbed.items():
         for a, hits in per.items():
@@ -367,9 +367,13 @@ def _collect(methods, names, tables, n, seed, config, switch_window, rule, resul
             tracking[m][a]["success_perturbed"] = mean["success"]
     out: dict = {"success": {}, "success_perturbed": {}, "smoothness": {}, "transitions": {},
                  "transitions_perturbed": {}}
-    for (m, a, b, perturbed), hits in groups.items():
+    for (m, a, b, perturbed), pairs in groups.items():
         tag = "_perturbed" if perturbed else ""
-        rates = _rates(hits)
+        hits = [h for _, h in pairs]
+        # Each trial's switch and fall times [s, from the rollout's start]: where in a and b the failures lie.
+        rates = {**_rates(hits), "trials": [
+            {"switch_time": tr.switch_time, "success": h["success"], "survived": h["survived"],
+             "fail_time": h.get("fail_time")} for tr, h in sorted(pairs, key=lambda p: p[0].index)]}
         out["success" + tag].setdefault(m, {}).setdefault(a, {})[b] = rates["success"]
         out["transitions" + tag].setdefault(m, {}).setdefault(a, {})[b] = rates
         if not perturbed:
