@@ -131,7 +131,76 @@ class StartSampler:
         self.failure = f
 
 
-class TargetSampler:
+class TransitionFailureEma:
+    """Moving averages, per cell of a table, of the transitions counted there and of the failures among them.
+
+    The two adaptive transition samplers keep one each: :class:`TargetSampler` per pair (source, target),
+    :class:`SwitchTimeSampler` per (source clip, time bin). Counts of a control step are folded in by
+    :meth:`update` with weight ``ema``; ``failures`` and ``transitions`` are the averages, ``rates`` their ratio.
+    """
+
+    def __init__(self, shape: tuple[int, int], ema: float, device) -> None:
+        self.ema, self.device = ema, device
+        self.failures = torch.zeros(shape, device=device)
+        self.transitions = torch.zeros(shape, device=device)
+        self._fail_count = torch.zeros(shape, device=device)
+        self._trans_count = torch.zeros(shape, device=device)
+
+    def rates(self) -> torch.Tensor:
+        """Failure share of the recent transitions of each cell (0 where none happened)."""
+        return self.failures / self.transitions.clamp(min=1e-6)
+
+    def count_transitions(self, flat: torch.Tensor) -> None:
+        """One transition in each cell of the flat (row-major) indices ``flat``."""
+        self._trans_count.view(-1).index_add_(0, flat, torch.ones(len(flat), device=self.device))
+
+    def count_failures(self, flat: torch.Tensor) -> None:
+        self._fail_count.view(-1).index_add_(0, flat, torch.ones(len(flat), device=self.device))
+
+    def update(self) -> None:
+        """Fold the counts since the last call into the moving averages (once per control step)."""
+        a = self.ema
+        self.failures = (1 - a) * self.failures + a * self._fail_count
+        self.transitions = (1 - a) * self.transitions + a * self._trans_count
+        self._fail_count.zero_()
+        self._trans_count.zero_()
+
+    def state_dict(self) -> dict:
+        return {"failures": self.failures.clone(), "transitions": self.transitions.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        f, t = state["failures"].to(self.device), state["transitions"].to(self.device)
+        if f.shape != self.failures.shape:
+            return  # another skill or clip set: start the statistics afresh
+        self.failures, self.transitions = f, t
+
+
+class _TransitionStatistics:
+    """What both adaptive transition samplers share: their :class:`TransitionFailureEma` ``stats``, its
+    averages, the once-per-step fold and the state a snapshot saves."""
+
+    stats: TransitionFailureEma
+
+    @property
+    def failures(self) -> torch.Tensor:
+        return self.stats.failures
+
+    @property
+    def transitions(self) -> torch.Tensor:
+        return self.stats.transitions
+
+    def update(self) -> None:
+        """Fold the counts since the last call into the moving averages (once per control step)."""
+        self.stats.update()
+
+    def state_dict(self) -> dict:
+        return self.stats.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        self.stats.load_state_dict(state)
+
+
+class TargetSampler(_TransitionStatistics):
     """Which skill a transition hands a world to: uniform ``m' ~ U(M)`` (the paper), or failure-adaptive.
 
     A uniform draw spends three quarters of the transitions on pairs the experts already master, while
@@ -163,11 +232,7 @@ class TargetSampler:
                 raise RpgkitError(f"rpg.{name}: out of range, got {value} (share in [0, 1], ema in (0, 1], floor >= 0)")
         self.mode, self.uniform_share, self.ema, self.floor = mode, uniform_share, ema, floor
         self.num_skills, self.device = num_skills, device
-        M = num_skills
-        self.failures = torch.zeros(M, M, device=device)  # EMA per control step, [source, target]
-        self.transitions = torch.zeros(M, M, device=device)
-        self._fail_count = torch.zeros(M, M, device=device)
-        self._trans_count = torch.zeros(M, M, device=device)
+        self.stats = TransitionFailureEma((num_skills, num_skills), ema, device)  # [source, target]
 
     @property
     def adaptive(self) -> bool:
@@ -175,7 +240,7 @@ class TargetSampler:
 
     def failure_rates(self) -> torch.Tensor:
         """(M, M) failure share of the recent transitions source -> target (0 where none happened)."""
-        return self.failures / self.transitions.clamp(min=1e-6)
+        return self.stats.rates()
 
     def probabilities(self) -> torch.Tensor:
         """(M, M) target probabilities given the source (rows sum to 1)."""
@@ -196,36 +261,17 @@ class TargetSampler:
         return torch.multinomial(self.probabilities()[source], 1, generator=generator).squeeze(-1)
 
     def record_transitions(self, source: torch.Tensor, target: torch.Tensor) -> None:
-        self._count(self._trans_count, source, target)
+        if len(source):
+            self.stats.count_transitions(source * self.num_skills + target)
 
     def record_failures(self, source: torch.Tensor, target: torch.Tensor) -> None:
         """Count terminations of worlds that tracked ``target`` since a transition out of ``source``."""
-        self._count(self._fail_count, source, target)
-
-    def _count(self, counts: torch.Tensor, source: torch.Tensor, target: torch.Tensor) -> None:
         if len(source):
-            flat = source * self.num_skills + target
-            counts.view(-1).index_add_(0, flat, torch.ones(len(flat), device=self.device))
-
-    def update(self) -> None:
-        """Fold the counts since the last call into the moving averages (once per control step)."""
-        a = self.ema
-        self.failures = (1 - a) * self.failures + a * self._fail_count
-        self.transitions = (1 - a) * self.transitions + a * self._trans_count
-        self._fail_count.zero_()
-        self._trans_count.zero_()
-
-    def state_dict(self) -> dict:
-        return {"failures": self.failures.clone(), "transitions": self.transitions.clone()}
-
-    def load_state_dict(self, state: dict) -> None:
-        f, t = state["failures"].to(self.device), state["transitions"].to(self.device)
-        if f.shape != self.failures.shape:
-            return  # another skill set: start the statistics afresh
-        self.failures, self.transitions = f, t
+            self.stats.count_failures(source * self.num_skills + target)
 
 
-class SwitchTimeSampler:
+
+class SwitchTimeSampler(_TransitionStatistics):
     """When a transition happens: at the paper's constant rate, or more often where transitions fail.
 
     The paper draws a transition with probability ``p_trans`` at every control step, so the moments of
@@ -261,10 +307,7 @@ class SwitchTimeSampler:
         C, B = len(lengths), int(self.num_bins.max())
         self.max_bins = B
         self.valid = torch.arange(B, device=device)[None, :] < self.num_bins[:, None]  # (C, B)
-        self.failures = torch.zeros(C, B, device=device)
-        self.transitions = torch.zeros(C, B, device=device)
-        self._fail_count = torch.zeros(C, B, device=device)
-        self._trans_count = torch.zeros(C, B, device=device)
+        self.stats = TransitionFailureEma((C, B), ema, device)  # [source clip, time bin]
 
     @property
     def adaptive(self) -> bool:
@@ -279,7 +322,7 @@ class SwitchTimeSampler:
         valid = self.valid.float()
         if not self.adaptive:
             return valid
-        w = (self.failures / self.transitions.clamp(min=1e-6)).clamp(max=1.0) + self.floor
+        w = self.stats.rates().clamp(max=1.0) + self.floor
         w = w * valid
         mean = w.sum(-1, keepdim=True) / valid.sum(-1, keepdim=True)
         rel = torch.where(mean > 0, w / mean.clamp(min=1e-12), valid)  # no failures yet: constant rate
@@ -292,30 +335,11 @@ class SwitchTimeSampler:
         return torch.rand(len(clips), generator=generator, device=self.device) < p
 
     def record_transitions(self, clips: torch.Tensor, times: torch.Tensor) -> None:
-        self._count(self._trans_count, clips, times)
+        if len(clips):
+            self.stats.count_transitions(clips * self.max_bins + self.bin_of(clips, times))
 
     def record_failures(self, clips: torch.Tensor, times: torch.Tensor) -> None:
         """Count terminations of worlds whose last transition left ``clips`` at ``times`` [s]."""
-        self._count(self._fail_count, clips, times)
-
-    def _count(self, counts: torch.Tensor, clips: torch.Tensor, times: torch.Tensor) -> None:
         if len(clips):
-            flat = clips * self.max_bins + self.bin_of(clips, times)
-            counts.view(-1).index_add_(0, flat, torch.ones(len(flat), device=self.device))
+            self.stats.count_failures(clips * self.max_bins + self.bin_of(clips, times))
 
-    def update(self) -> None:
-        """Fold the counts since the last call into the moving averages (once per control step)."""
-        a = self.ema
-        self.failures = (1 - a) * self.failures + a * self._fail_count
-        self.transitions = (1 - a) * self.transitions + a * self._trans_count
-        self._fail_count.zero_()
-        self._trans_count.zero_()
-
-    def state_dict(self) -> dict:
-        return {"failures": self.failures.clone(), "transitions": self.transitions.clone()}
-
-    def load_state_dict(self, state: dict) -> None:
-        f, t = state["failures"].to(self.device), state["transitions"].to(self.device)
-        if f.shape != self.failures.shape:
-            return  # another clip set: start the statistics afresh
-        self.failures, self.transitions = f, t
