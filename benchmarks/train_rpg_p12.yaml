@@ -3,9 +3,13 @@
 # its source clip (punch -> sword failed 7 of 8 times when it left the punch between 2.4 and 3.2 s, and
 # fell about 3 s later in the sword), which the paper's constant p_trans visits as rarely as the easy
 # ones. rpg.switch_timing: adaptive raises the rate there (up to 4x) and lowers it elsewhere, the mean
-# rate unchanged. It starts from phase 10 at 343 (actors and critics: runs/rpg's committed latest.pt of
-# commit 24b62b8, copied to the ignored runs/rpg_p10_343/experts/<skill>/latest.pt), A/B against phase
-# 10's own continuation from 343 at equal env steps:
+# rate unchanged.
+# The measured run is an A/B against phase 10's own continuation from 343: a copy of runs/rpg's committed
+# snapshot at 343 (commit 24b62b8) in runs/rpg_p12, its config.yaml given `rpg.switch_timing: adaptive`,
+# then `rpgkit train experts --motions datasets/manifests/rpg_fight_clean.yaml --out runs/rpg_p12 --resume`
+# (the same optimizer, normalizer, curricula and seed as phase 10's `--resume`; only the switch timing
+# differs). This file is the same recipe for a fresh start from that snapshot (critics included):
+# copy runs/rpg/experts/<skill>/latest.pt of commit 24b62b8 to runs/rpg_p10_343/experts/<skill>/, then
 #   rpgkit train experts --motions datasets/manifests/rpg_fight_clean.yaml \
 #       --config benchmarks/train_rpg_p12.yaml --out runs/rpg_p12 --iterations 300 --seed 12
 num_envs: 256
