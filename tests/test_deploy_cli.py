@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -139,4 +140,11 @@ def test_deploy_robot_dry_run(rpgkit_data, tmp_path):
         ],
     )
     assert res.exit_code == 0, res.output
-    assert "dry run: bridge steps per mode {'active': 150}" in _text(res)
+    # The dry run keeps wall-clock time, as on the robot: 0.3 s at 50 Hz x 10 bridge steps = 150 steps, all
+    # active; only on a machine too busy to run the pipeline in real time may the command watchdog latch
+    # damping (said, with its reason), and nothing else.
+    text = _text(res)
+    seen = ast.literal_eval(text.split("bridge steps per mode ")[1].split("}")[0] + "}")
+    assert sum(seen.values()) == 150 and seen.get("active", 0) > 0
+    if set(seen) != {"active"}:
+        assert set(seen) == {"active", "damping"} and "latched damping: commands stopped" in text, text

@@ -126,12 +126,15 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Run the pipeline on a Unitree G1 through unitree_sdk2py (dry run by default)."""
         with user_errors():
-            from rpgkit.deploy.bridge import DryRunDds, RobotBridge, UnitreeSdk2Dds, standing_lowstate
+            from rpgkit.deploy.bridge import BridgeMode, DryRunDds, RobotBridge, UnitreeSdk2Dds, standing_lowstate
             from rpgkit.deploy.driver import run_robot
             from rpgkit.robot import load_robot
 
             skills, pipe, source = _pipeline(policy, motions, locomotion, script, keyboard, gamepad, only)
             r = load_robot("g1_23dof")
             dds = DryRunDds(standing_q=standing_lowstate(r, 0.0).q) if dry_run else UnitreeSdk2Dds(interface)
-            seen = run_robot(pipe, RobotBridge(r, dds), source, duration=duration)
-            typer.echo(f"{'dry run' if dry_run else interface}: bridge steps per mode {seen}")
+            bridge = RobotBridge(r, dds)
+            seen = run_robot(pipe, bridge, source, duration=duration)
+            latched = (f"; latched {bridge.mode.value}: {bridge.reason}"
+                       if bridge.mode in (BridgeMode.DAMPING, BridgeMode.ESTOP) else "")
+            typer.echo(f"{'dry run' if dry_run else interface}: bridge steps per mode {seen}{latched}")

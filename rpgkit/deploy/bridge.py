@@ -277,6 +277,11 @@ class RobotBridge:
     def mode(self) -> BridgeMode:
         return self._mode
 
+    @property
+    def reason(self) -> str:
+        """Why the bridge is not active (the latched fault or e-stop; empty while active)."""
+        return self._reason
+
     def state(self) -> RobotMeasurement | None:
         """The newest robot state in the policy's joint order; root position and linear velocity are
         unknown on the robot (zeros)."""
