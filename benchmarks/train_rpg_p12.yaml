@@ -1,8 +1,8 @@
-# Phase 12 of runs/rpg (docs/training.md, "Switch timing"): phase 10's recipe with failure-adaptive switch
+# Phase 12 (docs/training.md, "Phase 12"): phase 10's recipe with failure-adaptive switch
 # timing. The evaluator's Table II falls of runs/rpg at 343 cluster at the moments a transition leaves
-# its source clip (punch -> sword failed 7 of 8 times when it left the punch between 2.4 and 3.2 s, and
-# fell about 3 s later in the sword), which the paper's constant p_trans visits as rarely as the easy
-# ones. rpg.switch_timing: adaptive raises the rate there (up to 4x) and lowers it elsewhere, the mean
+# its source clip (every punch -> sword trial that left the punch between 2.36 and 3.20 s failed, most of
+# them about 3 s later in the sword; none of the 12 others), which the paper's constant p_trans visits as
+# rarely as the easy ones. rpg.switch_timing: adaptive raises the rate there (up to 4x) and lowers it elsewhere, the mean
 # rate unchanged.
 # The measured run is an A/B against phase 10's own continuation from 343: a copy of runs/rpg's committed
 # snapshot at 343 (commit 24b62b8) in runs/rpg_p12, its config.yaml given `rpg.switch_timing: adaptive`,

@@ -277,10 +277,11 @@ class SwitchTimeSampler(_TransitionStatistics):
     The paper draws a transition with probability ``p_trans`` at every control step, so the moments of
     a clip that leave the robot in a hard state for the next expert (a punch's lunge, the crouch of a
     jump) are left as rarely as the easy ones. The evaluator's Table II falls cluster there: for runs/rpg
-    at 343 (on the training plant), 7 of the 8 failed punch -> sword trials switched out of the punch
-    between 2.4 and 3.2 s (docs/training.md, "Switch timing"). The adaptive mode keeps, per source clip
-    ``c`` and bin ``b`` of ``bin_s`` seconds, moving averages of the transitions that left ``c`` in ``b``
-    and of those that failed before the world's next transition or reset, and switches with the per-step probability
+    at 343 (on the training plant), every punch -> sword trial that left the punch between 2.36 and
+    3.20 s failed, none of the 12 others (docs/training.md, "Phase 12"; it did not fix that pair).
+    The adaptive mode keeps, per source clip ``c`` and bin ``b`` of ``bin_s`` seconds, moving averages of
+    the transitions that left ``c`` in ``b`` and of those that failed before the world's next transition
+    or reset, and switches with the per-step probability
 
         p(c, b) = p_trans * min(max_scale, u + (1 - u) * w(c, b) / mean_b' w(c, b')),   w = r + floor
 
