@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 490
+  iterations: 643
   seed: 10
   device: cpu
   sim_backend: cpu
@@ -178,4 +178,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 0b68ef0
+git_revision: 24b62b8
