@@ -3,7 +3,8 @@
 The physics runs at ``sim_dt`` (default 1 kHz, against the training env's 200 Hz); the policy runs at
 its ``control_dt`` (50 Hz). Each physics step the runner itself computes
 ``tau = kp (q* - q) - kd qdot``, clips it to the effort limits and writes it to MuJoCo torque
-actuators, so gains, clipping and rates are exactly what the policy's :class:`ControlSpec` states.
+actuators, so gains, clipping and rates are exactly what the policy's :class:`ControlSpec` states
+(``plant: position`` swaps in the training env's plant, a diagnostic: :class:`Sim2SimConfig`).
 Optional perturbations: uniform observation noise, a control delay (the new target takes effect
 ``control_delay`` seconds after the observation), and a different floor/foot friction; per rollout,
 a :class:`~rpgkit.eval.perturb.Perturbation` (``--perturb``: masses, CoM, friction, pushes).

@@ -40,7 +40,7 @@ def _as_slice(index: np.ndarray):
 
 
 class PdWorld:
-    """One MuJoCo world of the G1 driven by an explicit PD loop (module docstring).
+    """One MuJoCo world of the G1 driven by an explicit PD loop, or by MuJoCo's position actuators (module docstring).
 
     Args:
         robot: a G1 built with ``actuator="motor"`` (default: ``variant`` at ``sim_dt``), or with
