@@ -226,6 +226,7 @@ def test_switch_grace_counts_from_the_transition(lib):
 
 
 def test_adaptive_switch_timing_leaves_a_clip_more_often_where_its_transitions_fail():
+    from rpgkit.motionlib.schedulers import transition
     from rpgkit.train.sampling import SwitchTimeSampler
 
     lengths = torch.tensor([2.0, 1.0])  # clip 0: four 0.5 s bins; clip 1: two
@@ -242,11 +243,16 @@ def test_adaptive_switch_timing_leaves_a_clip_more_often_where_its_transitions_f
     torch.testing.assert_close(scale[0], torch.tensor([0.3, 0.3, 3.1, 0.3]), atol=1e-3, rtol=0)
     assert float(scale[0].mean()) == pytest.approx(1.0, abs=1e-3)  # the clip's mean rate stays p_trans
     torch.testing.assert_close(scale[1], torch.tensor([1.0, 1.0, 0.0, 0.0]))  # clip 1: no data
+    torch.testing.assert_close(s.probabilities(torch.tensor([0, 0]), torch.tensor([1.4, 0.1])),
+                               torch.tensor([0.031, 0.003]), atol=1e-5, rtol=0)
     g = torch.Generator().manual_seed(0)
     n = 40000
-    hard = s.draw(torch.zeros(n, dtype=torch.long), torch.full((n,), 1.4), g).float().mean()
-    easy = s.draw(torch.zeros(n, dtype=torch.long), torch.full((n,), 0.1), g).float().mean()
+    zeros = torch.zeros(n, dtype=torch.long)
+    hard = transition(zeros, 2, s.probabilities(zeros, torch.full((n,), 1.4)), g)[0].float().mean()
+    easy = transition(zeros, 2, s.probabilities(zeros, torch.full((n,), 0.1)), g)[0].float().mean()
     assert abs(float(hard) - 0.031) < 0.003 and abs(float(easy) - 0.003) < 0.0012
+    with pytest.raises(Exception, match=r"p_trans must be a probability in \[0, 1\]"):
+        transition(zeros[:2], 2, torch.tensor([0.5, 1.5]), g)
     capped = SwitchTimeSampler(lengths, 0.01, "adaptive", 0.5, 0.0, 0.5, 0.0, max_scale=2.0, device="cpu")
     capped.load_state_dict(s.state_dict())  # resume
     assert float(capped.scales()[0, 2]) == pytest.approx(2.0)

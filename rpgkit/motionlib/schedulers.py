@@ -13,19 +13,21 @@ import torch
 from rpgkit.errors import RpgkitError
 
 
-def _check_probability(name: str, p: float) -> None:
-    if not 0.0 <= p <= 1.0:
+def _check_probability(name: str, p: float | torch.Tensor) -> None:
+    lo, hi = (float(p.min()), float(p.max())) if isinstance(p, torch.Tensor) and p.numel() else (p, p)
+    if not 0.0 <= lo <= hi <= 1.0:
         raise RpgkitError(f"{name} must be a probability in [0, 1], got {p}")
 
 
-def transition(current_skill: torch.Tensor, num_skills: int, p_trans: float,
+def transition(current_skill: torch.Tensor, num_skills: int, p_trans: float | torch.Tensor,
                generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Random skill transitions.
 
     Args:
         current_skill: (N,) long, the skill each environment tracks now.
         num_skills: M, skills are ``0 .. M-1``.
-        p_trans: probability that an environment draws a new skill this call.
+        p_trans: probability that an environment draws a new skill this call: one for all, or (N,) one
+            per environment (``rpg.switch_timing: adaptive``).
         generator: torch RNG for reproducibility (on the device of ``current_skill``).
 
     Returns:

@@ -238,13 +238,9 @@ class TrackingEnv(VecEnv):
         clip_end = self.ref_time > self.lib.lengths[self.motion_id] - 1e-4  # the clip's last frame was the target
         switched = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
         if self.rpg.enabled:
-            if self.switch_timer.adaptive:  # the moment from the failure-scaled rate, the target as the paper's
-                drawn = self.switch_timer.draw(self.motion_id, tracked_time, self.gen)
-                new_skill = torch.where(
-                    drawn, torch.randint(self.num_skills, drawn.shape, generator=self.gen, device=dev), self.skill
-                )
-            else:
-                drawn, new_skill = schedulers.transition(self.skill, self.num_skills, self.rpg.p_trans, self.gen)
+            p_trans = (self.switch_timer.probabilities(self.motion_id, tracked_time) if self.switch_timer.adaptive
+                       else self.rpg.p_trans)  # adaptive: the failure-scaled rate of each world's clip and bin
+            drawn, new_skill = schedulers.transition(self.skill, self.num_skills, p_trans, self.gen)
             if self.target_sampler.adaptive:
                 new_skill = self.skill.clone()
                 ids = torch.nonzero(drawn | clip_end).flatten()

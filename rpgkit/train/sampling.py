@@ -330,10 +330,10 @@ class SwitchTimeSampler(_TransitionStatistics):
         u = self.uniform_share
         return (u + (1 - u) * rel).clamp(max=self.max_scale) * valid
 
-    def draw(self, clips: torch.Tensor, times: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """(N,) bool: which worlds, tracking ``clips`` at reference ``times`` [s], switch this step."""
-        p = self.p_trans * self.scales()[clips, self.bin_of(clips, times)]
-        return torch.rand(len(clips), generator=generator, device=self.device) < p
+    def probabilities(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+        """(N,) per-step transition probability of worlds tracking ``clips`` at reference ``times`` [s]
+        (``rpgkit.motionlib.schedulers.transition`` draws with it)."""
+        return (self.p_trans * self.scales()[clips, self.bin_of(clips, times)]).clamp(max=1.0)
 
     def record_transitions(self, clips: torch.Tensor, times: torch.Tensor) -> None:
         if len(clips):
