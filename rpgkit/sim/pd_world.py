@@ -61,7 +61,6 @@ class PdWorld:
             raise RpgkitError(f"a PD world needs actuator 'motor' (explicit PD) or 'position' (MuJoCo's PD), "
                               f"got {self.robot.config.actuator!r}")
         self.implicit = self.robot.config.actuator == "position"
-        self._gains: tuple[np.ndarray, np.ndarray] | None = None
         self.sim_dt, self.fall_tilt, self.fall_height = sim_dt, fall_tilt, fall_height
         self.model = copy.deepcopy(self.robot.mj_model)
         self.model.opt.timestep = sim_dt
@@ -157,14 +156,11 @@ class PdWorld:
         return tau_sum / max(substeps, 1)
 
     def _set_gains(self, kp: np.ndarray, kd: np.ndarray) -> None:
-        """Write the position actuators' gains (only when they change: a policy's gains are constant)."""
-        if self._gains is not None and np.array_equal(self._gains[0], kp) and np.array_equal(self._gains[1], kd):
-            return
+        """Write the position actuators' gains (per call: as cheap as checking whether they changed)."""
         act = self.idx.actuator
         self.model.actuator_gainprm[act, 0] = kp
         self.model.actuator_biasprm[act, 1] = -kp
         self.model.actuator_biasprm[act, 2] = -kd
-        self._gains = (kp.copy(), kd.copy())
 
     def fallen(self) -> bool:
         """Pelvis below ``fall_height`` or tilted past ``fall_tilt`` (horizontal projected gravity)."""
