@@ -230,7 +230,7 @@ class TargetSampler(_TransitionStatistics):
                                 ("target_ema", ema, 0.0 < ema <= 1.0), ("target_floor", floor, floor >= 0.0)):
             if not ok:
                 raise RpgkitError(f"rpg.{name}: out of range, got {value} (share in [0, 1], ema in (0, 1], floor >= 0)")
-        self.mode, self.uniform_share, self.ema, self.floor = mode, uniform_share, ema, floor
+        self.mode, self.uniform_share, self.floor = mode, uniform_share, floor  # ema: in ``stats``
         self.num_skills, self.device = num_skills, device
         self.stats = TransitionFailureEma((num_skills, num_skills), ema, device)  # [source, target]
 
@@ -301,7 +301,7 @@ class SwitchTimeSampler(_TransitionStatistics):
             raise RpgkitError(f"rpg.switch_timing_bin_s must be > 0 and rpg.switch_timing_max_scale >= 1, "
                               f"got {bin_s} and {max_scale}")
         self.mode, self.p_trans, self.bin_s = mode, p_trans, bin_s
-        self.uniform_share, self.ema, self.floor, self.max_scale = uniform_share, ema, floor, max_scale
+        self.uniform_share, self.floor, self.max_scale = uniform_share, floor, max_scale  # ema: in ``stats``
         self.device = device
         lengths = lengths.to(device).float()
         self.num_bins = torch.clamp(torch.ceil(lengths / bin_s), min=1).long()  # (C,)
