@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 import torch
-from _train_helpers import tiny_cfg, two_skill_lib
+from _train_helpers import SAMPLE, tiny_cfg, two_skill_lib
 
+from rpgkit.motionlib import MotionLib, load_motion
 from rpgkit.tracking.frames import align_motion_state
 from rpgkit.tracking.rotations import yaw_of
 from rpgkit.train.env import TrackingEnv
@@ -222,6 +224,28 @@ def test_switch_grace_counts_from_the_transition(lib):
         assert torch.all(env.since_switch[dones & ~sw] >= 1 << 30)
         kept = ~sw & ~dones
         assert torch.all(env.since_switch[kept] == before[kept] + 1)
+    env.close()
+
+
+def test_hold_target_plays_a_drawn_transitions_clip_to_its_end():
+    # Two 1-s clips and p_trans 0.3: without the hold a world would switch again within a few steps of
+    # every transition.
+    m = load_motion(SAMPLE).cut(0.0, 1.0)
+    lib = MotionLib([replace(m, skill="punch"), replace(m, skill="punch_copy")])
+    env = TrackingEnv(lib, tiny_cfg(p_trans=0.3, p_jump=0.0, hold_target=True).replace(num_envs=16))
+    held = torch.zeros(16, dtype=torch.bool)  # what the test expects env.holding to be
+    drawn_switches = clip_end_switches = 0
+    for _ in range(150):
+        clip_end = env.ref_time + env.dt > lib.lengths[env.motion_id] - 1e-4
+        _, _, dones, ex = env.step(hold_actions(env))
+        sw = ex["switched"]
+        # A held world switches only when its clip ends; a reset frees it.
+        assert not torch.any(sw & held & ~clip_end)
+        drawn_switches += int((sw & ~clip_end).sum())
+        clip_end_switches += int((sw & clip_end).sum())
+        held = torch.where(sw, ~clip_end, held) & ~(dones & ~sw)
+        assert torch.equal(env.holding, held)
+    assert drawn_switches > 10 and clip_end_switches > 10  # both kinds were exercised
     env.close()
 
 

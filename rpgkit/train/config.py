@@ -49,6 +49,9 @@ class RPGConfig:
             ``switch_timing_bin_s`` bins of a clip whose transitions fail, down elsewhere; the clip's mean
             rate stays ``p_trans``; it shares ``target_uniform_share``, ``target_ema`` and ``target_floor``;
             ``rpgkit.train.sampling.SwitchTimeSampler``).
+        hold_target: a world that a drawn transition (not a clip's end) switched keeps its new skill until
+            that clip ends, as in the evaluator's Table II trial (a left mid-clip, b played to its end);
+            the clip after it can be left at any time again. False (the paper) draws at every step.
     """
 
     enabled: bool = True
@@ -63,6 +66,7 @@ class RPGConfig:
     switch_timing: str = "uniform"
     switch_timing_bin_s: float = 0.5
     switch_timing_max_scale: float = 4.0
+    hold_target: bool = False
 
 
 @dataclass(frozen=True)

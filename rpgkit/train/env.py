@@ -146,6 +146,7 @@ class TrackingEnv(VecEnv):
         # Per-world bookkeeping.
         self.skill = torch.arange(N, device=dev) % M
         self.came_from = torch.full((N,), -1, dtype=torch.long, device=dev)  # source of the last transition
+        self.holding = torch.zeros(N, dtype=torch.bool, device=dev)  # rpg.hold_target: no draw until the clip ends
         self.left_motion = torch.zeros(N, dtype=torch.long, device=dev)  # ... its clip and reference time [s]
         self.left_time = torch.zeros(N, **f32)
         # Control steps since the last transition (a large number after a reset: no grace window then).
@@ -241,6 +242,8 @@ class TrackingEnv(VecEnv):
             p_trans = (self.switch_timer.probabilities(self.motion_id, tracked_time) if self.switch_timer.adaptive
                        else self.rpg.p_trans)  # adaptive: the failure-scaled rate of each world's clip and bin
             drawn, new_skill = schedulers.transition(self.skill, self.num_skills, p_trans, self.gen)
+            if self.rpg.hold_target:
+                drawn = drawn & ~self.holding
             if self.target_sampler.adaptive:
                 new_skill = self.skill.clone()
                 ids = torch.nonzero(drawn | clip_end).flatten()
@@ -276,6 +279,8 @@ class TrackingEnv(VecEnv):
             if self.switch_timer.adaptive:
                 self.switch_timer.record_transitions(self.motion_id[sw_ids], tracked_time[sw_ids])
             self.since_switch[sw_ids] = 0
+            if self.rpg.hold_target:
+                self.holding[sw_ids] = ~clip_end[sw_ids]  # a drawn transition holds b; a clip's end hands over freely
             self._start_skill(sw_ids, new_skill[sw_ids], state, random_time=False)
         self.target_sampler.update()
         if self.switch_timer.adaptive:
@@ -508,6 +513,7 @@ class TrackingEnv(VecEnv):
             skills = ids % self.num_skills
         self._start_skill(ids, skills, None, random_time=True)
         self.came_from[ids] = -1
+        self.holding[ids] = False
         self.since_switch[ids] = 1 << 30
         ids_np = ids.cpu().numpy()
         self.sim.randomize(ids_np)
