@@ -10,7 +10,8 @@ Per control step (50 Hz):
 3. RPG randomization (``cfg.rpg``): the reference advances one step, or ``k ~ U{1..K}`` steps with
    probability ``p_jump``; with probability ``p_trans`` (and when a clip ends) the world switches to a
    skill ``m' ~ U(M)``: the reference restarts at that clip's frame 0, re-anchored under the robot's
-   current root (yaw + xy), and the new skill's expert acts from the next step on. The episode lasts
+   current root (yaw + xy), and the new skill's expert acts from the next step on (with
+   ``rpg.hold_target``, a world switched by a draw is not drawn again until that clip ends). The episode lasts
    T_e = the sum of all skills' durations. With ``rpg.enabled=False`` (the baseline) every world keeps
    one skill (world i -> skill i mod M) and its episode ends with the clip;
 4. resets of finished worlds by reference state initialization (a random time of a random clip of
