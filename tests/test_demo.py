@@ -20,11 +20,11 @@ def test_demo_quick_end_to_end(tmp_path):
     assert s["retarget"]["foot_slide_frac"] <= 0.02 and s["retarget"]["penetration_frac"] == 0.0
     assert s["retarget"]["pos_err_mean_mm"] < 30
     assert set(s["eval"]["tracking"]) == {"punch", "video_punch"}
-    # The committed experts (runs/rpg_p9_450): quick mode evaluates the clip that ships with the project.
+    # The committed experts (runs/rpg_p13_620): quick mode evaluates the clip that ships with the project.
     trained = s["trained_experts"]["skills"]
     assert set(trained) == {"sword"}
     sword = trained["sword"]
-    # The committed sword expert (phase 9, iteration 450) tracks its clip to the end and plays it in deploy,
+    # The committed sword expert (phase 13, iteration 620) tracks its clip to the end and plays it in deploy,
     # over ASAP's dec_loco as the stance (the data fixture has it; rpgkit's `stand` drops a moving robot).
     assert sword["done"] and not sword["fell"] and sword["E_gmpbpe_mm"] < 120.0
     assert s["trained_deploy"]["skills"] == ["sword"] and s["trained_deploy"]["falls"] == 0

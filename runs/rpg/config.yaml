@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 643
+  iterations: 1020
   seed: 10
   device: cpu
   sim_backend: cpu
@@ -59,6 +59,10 @@ config:
     target_ema: 0.002
     target_floor: 0.02
     switch_grace: 0.5
+    switch_timing: uniform
+    switch_timing_bin_s: 0.5
+    switch_timing_max_scale: 4.0
+    hold_target: false
   sampling:
     mode: adaptive
     bin_s: 1.0
@@ -138,11 +142,11 @@ config:
     - 1.1
     ctrl_delay_substeps:
     - 0
-    - 2
+    - 4
     push_interval_s:
-    - 5.0
-    - 10.0
-    push_max_lin_vel: 0.1
+    - 1.0
+    - 3.0
+    push_max_lin_vel: 0.3
   ppo:
     actor_hidden_dims:
     - 256
@@ -178,4 +182,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 24b62b8
+git_revision: 4f3f5a2
