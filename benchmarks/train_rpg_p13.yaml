@@ -1,7 +1,7 @@
 # Phase 13 (docs/training.md, "Phase 13"): phase 10's recipe with the domain randomization raised to the
-# levels of the evaluator's perturbation preset. Phase 10's pushes (0.1 m/s every 5-10 s, PBHC's) and
-# control delay (0-10 ms) are a third and a half of what `rpgkit eval --perturb` applies (0.3 m/s every
-# 1-3 s, 20 ms), and its perturbed Table I fell with training (jump 0.80 -> 0.45, punch 0.65 -> 0.15 from
+# levels of the evaluator's perturbation preset. Phase 10's pushes (0.1 m/s every 5-10 s, PBHC's) are a
+# third of what `rpgkit eval --perturb` applies (0.3 m/s every 1-3 s), its control delay (0-10 ms) at most
+# half of the preset's 20 ms, and its perturbed Table I fell with training (jump 0.80 -> 0.45, punch 0.65 -> 0.15 from
 # iteration 343 to 620) while the nominal one stayed at 1.00.
 # The measured run is an A/B against phase 10's own continuation from 343: a copy of runs/rpg's committed
 # snapshot at 343 (commit 24b62b8) in runs/rpg_p13, its config.yaml given the domain_rand below, then
