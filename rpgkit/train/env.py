@@ -242,9 +242,9 @@ class TrackingEnv(VecEnv):
         if self.rpg.enabled:
             p_trans = (self.switch_timer.probabilities(self.motion_id, tracked_time) if self.switch_timer.adaptive
                        else self.rpg.p_trans)  # adaptive: the failure-scaled rate of each world's clip and bin
+            if self.rpg.hold_target:  # a held world's clip cannot be left by a draw: its rate is 0 until the end
+                p_trans = torch.where(self.holding, 0.0, p_trans)
             drawn, new_skill = schedulers.transition(self.skill, self.num_skills, p_trans, self.gen)
-            if self.rpg.hold_target:
-                drawn = drawn & ~self.holding
             if self.target_sampler.adaptive:
                 new_skill = self.skill.clone()
                 ids = torch.nonzero(drawn | clip_end).flatten()
