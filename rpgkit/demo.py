@@ -184,7 +184,7 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 REPO = Path(__file__).resolve().parents[1]
 # The selected RPG experts: phase 13 at iteration 620 (slim policies; the resumable run runs/rpg is phase 13 at 900).
-COMMITTED_RUN = REPO / "runs" / "rpg_p13_620"
+COMMITTED_RUN = REPO / "runs" / "rpg_p13_1100"
 COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # a gate over phase 7's experts (one bundle: experts, clips inside)
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
 # ASAP's locomotion policy, the paper's and issue 16's stance for the skill combo. rpgkit's own `stand`
@@ -211,7 +211,7 @@ def _available_clips(quick: bool) -> list[ManifestEntry]:
 
 
 def step_trained_experts(cfg: DemoConfig, ctx: dict) -> dict:
-    """`rpgkit eval` of the committed experts (runs/rpg_p13_620, trained for hours): which skills they complete."""
+    """`rpgkit eval` of the committed experts (runs/rpg_p13_1100, trained for hours): which skills they complete."""
     import yaml
 
     if not (COMMITTED_RUN / "experts").is_dir():
@@ -288,7 +288,7 @@ def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
     deploy = _deploy_sim(cfg, COMMITTED_GATE, done, ctx["trained_script"], "gate_deploy")
     return {"run": str(COMMITTED_GATE), **deploy, "skills": _tracked_skills(cfg.out / "gate_tables.json", "gate"),
             "note": "the gate blends the phase-7 experts its bundle carries (upper/lower body weights); "
-                    "trained_deploy switches the committed experts (runs/rpg_p13_620) hard"}
+                    "trained_deploy switches the committed experts (runs/rpg_p13_1100) hard"}
 
 
 STEPS: tuple[tuple[str, Callable[[DemoConfig, dict], dict]], ...] = (

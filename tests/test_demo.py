@@ -20,7 +20,7 @@ def test_demo_quick_end_to_end(tmp_path):
     assert s["retarget"]["foot_slide_frac"] <= 0.02 and s["retarget"]["penetration_frac"] == 0.0
     assert s["retarget"]["pos_err_mean_mm"] < 30
     assert set(s["eval"]["tracking"]) == {"punch", "video_punch"}
-    # The committed experts (runs/rpg_p13_620): quick mode evaluates the clip that ships with the project.
+    # The committed experts (runs/rpg_p13_1100): quick mode evaluates the clip that ships with the project.
     trained = s["trained_experts"]["skills"]
     assert set(trained) == {"sword"}
     sword = trained["sword"]

@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 963
+  iterations: 1100
   seed: 10
   device: cpu
   sim_backend: cpu
@@ -44,7 +44,8 @@ config:
     reset_root_vel_noise: 0.1
   rpg: {enabled: true, p_trans: 0.005, p_jump: 0.01, max_jump: 5, target_sampling: adaptive,
     target_uniform_share: 0.3, target_ema: 0.002, target_floor: 0.02, switch_grace: 0.5,
-    switch_timing: uniform, switch_timing_bin_s: 0.5, switch_timing_max_scale: 4.0}
+    switch_timing: uniform, switch_timing_bin_s: 0.5, switch_timing_max_scale: 4.0,
+    hold_target: false}
   sampling:
     mode: adaptive
     bin_s: 1.0
@@ -105,10 +106,10 @@ config:
     mixed_precision: false
 skills: [jump, punch, sword, kick]
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 8c96703
+git_revision: c6b154d
 averaged:
-  run: ../rpg_p13
-  first: 620
-  last: 620
+  run: ../rpg
+  first: 1100
+  last: 1100
   every: 1
-  iterations: [620]
+  iterations: [1100]
