@@ -29,7 +29,7 @@ def test_demo_quick_end_to_end(tmp_path):
     assert sword["done"] and not sword["fell"] and sword["E_gmpbpe_mm"] < 120.0
     assert s["trained_deploy"]["skills"] == ["sword"] and s["trained_deploy"]["falls"] == 0
     assert s["trained_deploy"]["locomotion"] == "dec_loco_g1_29dof.onnx"
-    # The committed gate (runs/rpg_gate, over phase 7's experts) does the same skill in eval and in deploy.
+    # The committed gate (runs/rpg_gate, over runs/rpg_p13_1100's experts) does the same skill in eval and in deploy.
     gate = s["trained_gate"]
     assert gate["skills"]["sword"]["done"] and gate["skills"]["sword"]["E_gmpbpe_mm"] < 120.0
     assert gate["falls"] == 0 and gate["locomotion"] == "dec_loco_g1_29dof.onnx"

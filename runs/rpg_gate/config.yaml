@@ -1,6 +1,6 @@
 gating:
   num_envs: 128
-  iterations: 3000
+  iterations: 1500
   seed: 0
   device: cpu
   save_interval: 25
@@ -80,6 +80,6 @@ skills:
 - punch
 - sword
 - kick
-experts: ../rpg
+experts: ../rpg_p13_1100
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 6054128-dirty
+git_revision: c6b154d-dirty
