@@ -276,8 +276,8 @@ def step_trained_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 
 def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
-    """The committed gate (over runs/rpg_p13_1100's experts, carried in its bundle): `rpgkit eval` and the same deploy, on
-    the skills the trained_experts step found done."""
+    """The committed gate (over runs/rpg_p13_1100's experts, carried in its bundle): `rpgkit eval` and the same
+    deploy, on the skills the trained_experts step found done."""
     done = ctx.get("done_skills", [])
     if not done:
         return {"skipped": "no committed expert completes its clip yet (see trained_experts)"}
