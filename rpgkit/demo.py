@@ -183,7 +183,7 @@ def step_deploy(cfg: DemoConfig, ctx: dict) -> dict:
 
 
 REPO = Path(__file__).resolve().parents[1]
-# The selected RPG experts: phase 13 at iteration 620 (slim policies; the resumable run runs/rpg is phase 13 at 900).
+# The selected RPG experts: phase 13 at iteration 1100 (slim policies; the resumable run is runs/rpg).
 COMMITTED_RUN = REPO / "runs" / "rpg_p13_1100"
 COMMITTED_GATE = REPO / "runs" / "rpg_gate"  # a gate over runs/rpg_p13_1100 (one bundle: experts, clips inside)
 COMMITTED_MANIFEST = REPO / "datasets" / "manifests" / "rpg_fight_clean.yaml"
@@ -287,7 +287,7 @@ def step_trained_gate(cfg: DemoConfig, ctx: dict) -> dict:
             "--json", cfg.out / "gate_tables.json", "--md", cfg.out / "gate_tables.md")
     deploy = _deploy_sim(cfg, COMMITTED_GATE, done, ctx["trained_script"], "gate_deploy")
     return {"run": str(COMMITTED_GATE), **deploy, "skills": _tracked_skills(cfg.out / "gate_tables.json", "gate"),
-            "note": "the gate blends the experts its bundle carries (runs/rpg_p13_1100's) (upper/lower body weights); "
+            "note": "the gate blends the experts its bundle carries, runs/rpg_p13_1100's (upper/lower body weights); "
                     "trained_deploy switches the committed experts (runs/rpg_p13_1100) hard"}
 
 
