@@ -24,7 +24,7 @@ def test_demo_quick_end_to_end(tmp_path):
     trained = s["trained_experts"]["skills"]
     assert set(trained) == {"sword"}
     sword = trained["sword"]
-    # The committed sword expert (phase 13, iteration 620) tracks its clip to the end and plays it in deploy,
+    # The committed sword expert (phase 13, iteration 1100) tracks its clip to the end and plays it in deploy,
     # over ASAP's dec_loco as the stance (the data fixture has it; rpgkit's `stand` drops a moving robot).
     assert sword["done"] and not sword["fell"] and sword["E_gmpbpe_mm"] < 120.0
     assert s["trained_deploy"]["skills"] == ["sword"] and s["trained_deploy"]["falls"] == 0
