@@ -8,7 +8,7 @@ import torch
 from test_eval_sim2sim import jump_clip, standing_clip
 
 from rpgkit.errors import RpgkitError
-from rpgkit.eval.evaluate import Evaluation, write_plots
+from rpgkit.eval.evaluate import Evaluation, write_gating_summaries, write_plots
 from rpgkit.eval.sim2sim import Schedule, Sim2SimConfig, Sim2SimRunner
 from rpgkit.policy.interface import ControlSpec, PolicyOutput, ZeroActionPolicy
 from rpgkit.policy.loader import load_policy
@@ -116,6 +116,12 @@ def test_gate_weights_are_recorded_and_plotted(tmp_path):
     assert [p.name for p in paths] == ["transition_gate_stand_to_jump.png", "gating_gate_stand_to_jump.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)
     assert [p.name for p in write_plots(ev, tmp_path / "g", tracking=False)] == ["gating_gate_stand_to_jump.png"]
+    # without --plots a gate gets one summary figure per method, next to the JSON
+    summary = write_gating_summaries(ev, tmp_path / "r.json")
+    assert [p.name for p in summary] == ["r_gating_gate.png"] and summary[0].stat().st_size > 10_000
+    plain = Evaluation(["stand", "jump"], Sim2SimConfig(), 1, 0, {}, {}, {},
+                       {("gate", "tracking", "jump", "jump", 0): r})
+    assert write_gating_summaries(plain, tmp_path / "t.json") == []  # tracking rollouts have no switch
 
 
 def test_an_expert_run_folder_gives_its_clip_grounded_as_in_training(tmp_path):

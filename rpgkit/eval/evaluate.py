@@ -20,7 +20,7 @@ from rpgkit.errors import RpgkitError
 from rpgkit.eval import metrics
 from rpgkit.eval import tables as tables_mod
 from rpgkit.eval.perturb import PerturbConfig
-from rpgkit.eval.plots import plot_gating, plot_tracking
+from rpgkit.eval.plots import plot_gating, plot_gating_grid, plot_tracking
 from rpgkit.eval.sim2sim import Sim2SimConfig
 from rpgkit.eval.trials import Trial, TrialPool, TrialRunner, default_workers, plan_trials
 from rpgkit.eval.video import RolloutVideo
@@ -474,12 +474,28 @@ def run_eval(
         written.append(p)
     if plots is not None:
         written += write_plots(ev, plots)
-    elif any("gate_weights" in r.arrays for r in ev.rollouts.values()):
-        # A gate was evaluated: its weight plots are always written (next to the JSON/Markdown).
-        anchor = Path(json_out or md_out or "eval")
-        written += write_plots(ev, anchor.with_name(f"{anchor.stem}_gating"), tracking=False)
+    else:
+        # A gate was evaluated: one summary figure of its weights per gate (next to the JSON/Markdown);
+        # --plots writes a figure per rollout instead.
+        written += write_gating_summaries(ev, Path(json_out or md_out or "eval"))
     return EvalRun(ev, [tables_mod.rich_table(result, t) for t in tables_mod.available_tables(result, names)],
                    written)
+
+
+def write_gating_summaries(ev: Evaluation, anchor: Path) -> list[Path]:
+    """``<anchor stem>_gating_<method>.png`` for each method whose transition trials report gate weights:
+    the first trial of every pair in one grid (:func:`~rpgkit.eval.plots.plot_gating_grid`)."""
+    per_method: dict[str, dict] = {}
+    for (method, kind, a, b, _i), r in ev.rollouts.items():
+        if kind != "tracking" and "gate_weights" in r.arrays:
+            per_method.setdefault(method, {})[(a, b)] = r
+    out = []
+    for method, rollouts in per_method.items():
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in method)
+        out.append(plot_gating_grid(rollouts, anchor.with_name(f"{anchor.stem}_gating_{safe}.png"),
+                                    tuple(ev.skills), title=f"{method}: gate weights at the switch "
+                                    "(expert of a blue, of b red; upper body solid, lower dashed)"))
+    return out
 
 
 def write_plots(ev: Evaluation, folder: str | Path, tracking: bool = True) -> list[Path]:

@@ -98,3 +98,46 @@ def plot_gating(rollout, path: str | Path, skill_names: tuple[str, ...] = (), ti
     axes[1].set_xlabel("time [s]")
     fig.suptitle(title or "gating weights", fontsize=11)
     return _save(fig, path)
+
+
+def plot_gating_grid(rollouts: dict[tuple[str, str], object], path: str | Path, skill_names: tuple[str, ...],
+                     title: str = "") -> Path:
+    """One figure for a gate's transition trials: a panel per pair (row a, column b) with the weights the
+    gate gives the expert of ``a`` and the expert of ``b`` (upper body solid, lower body dashed), the switch
+    and a fall marked. ``rollouts`` maps ``(a, b)`` to a rollout with gate weights; missing pairs stay empty."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(skill_names)
+    rows = [a for a in names if any(k[0] == a for k in rollouts)]
+    cols = [b for b in names if any(k[1] == b for k in rollouts)]
+    if not rows or not cols:
+        raise ValueError("no rollout with gate weights to plot")
+    fig, axes = plt.subplots(len(rows), len(cols), figsize=(2.9 * len(cols), 1.9 * len(rows)),
+                             sharey=True, squeeze=False)
+    for i, a in enumerate(rows):
+        for j, b in enumerate(cols):
+            ax = axes[i, j]
+            r = rollouts.get((a, b))
+            if r is None or r.arrays.get("gate_weights") is None:
+                ax.axis("off")
+                continue
+            w, t = r.arrays["gate_weights"], r.arrays["time"]
+            n = w.shape[1] // 2
+            for k, color in ((names.index(a), "C0"), (names.index(b), "C3")):
+                ax.plot(t, w[:, k], color=color, lw=1.1)
+                ax.plot(t, w[:, n + k], color=color, lw=1.1, ls="--")
+            ax.set_ylim(-0.02, 1.02)
+            _switch_lines(ax, r)
+            ax.set_title(f"{a} -> {b}" + (" (fell)" if r.fell else ""), fontsize=8)
+            ax.tick_params(labelsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    axes[0, 0].plot([], [], color="C0", label="expert of a")
+    axes[0, 0].plot([], [], color="C3", label="expert of b")
+    axes[0, 0].plot([], [], color="0.3", ls="--", label="lower body")
+    axes[0, 0].legend(fontsize=6, loc="lower left")
+    fig.suptitle(title or "gating weights at the switch (upper body solid, lower body dashed)", fontsize=10)
+    return _save(fig, path)
