@@ -14,7 +14,8 @@ from rpgkit.errors import RpgkitError
 
 
 def _check_probability(name: str, p: float | torch.Tensor) -> None:
-    lo, hi = (float(p.min()), float(p.max())) if isinstance(p, torch.Tensor) and p.numel() else (p, p)
+    # one host read for a tensor (min and max together): on MJX/CUDA each read is a device sync, every step
+    lo, hi = torch.stack(torch.aminmax(p)).tolist() if isinstance(p, torch.Tensor) and p.numel() else (p, p)
     if not 0.0 <= lo <= hi <= 1.0:
         raise RpgkitError(f"{name} must be a probability in [0, 1], got {p}")
 
