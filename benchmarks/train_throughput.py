@@ -51,6 +51,12 @@ CONFIGS: dict[str, tuple[dict, int]] = {
     "overlap + bf16, physics 1 thread": (dict(fused_adam=True, overlap=True, mixed_precision=True), 1),
     "overlap + bf16, 96 steps per world": (
         dict(fused_adam=True, overlap=True, mixed_precision=True, num_steps_per_env=96), 1),
+    # a cheaper float32 update (issue 15, item 2): fewer passes, or fewer and larger mini-batches; these
+    # are learning choices, to be kept only if learning per wall-clock second at equal env steps holds
+    "overlap, 96 steps, 3 epochs": (
+        dict(fused_adam=True, overlap=True, num_steps_per_env=96, num_learning_epochs=3), 1),
+    "overlap, 96 steps, 2 mini-batches": (
+        dict(fused_adam=True, overlap=True, num_steps_per_env=96, num_mini_batches=2), 1),
 }
 
 # name -> GatingConfig.ppo overrides (the gate's rsl-rl PPO; fused Adam is its default)
