@@ -121,7 +121,9 @@ def test_gate_weights_are_recorded_and_plotted(tmp_path):
     assert [p.name for p in summary] == ["r_gating_gate.png"] and summary[0].stat().st_size > 10_000
     plain = Evaluation(["stand", "jump"], Sim2SimConfig(), 1, 0, {}, {}, {},
                        {("gate", "tracking", "jump", "jump", 0): r})
-    assert write_gating_summaries(plain, tmp_path / "t.json") == []  # tracking rollouts have no switch
+    # Table I only: the tracking rollouts, on the grid's diagonal
+    assert [p.name for p in write_gating_summaries(plain, tmp_path / "t.json")] == ["t_gating_gate.png"]
+    assert write_gating_summaries(Evaluation(["stand"], Sim2SimConfig(), 1, 0, {}, {}, {}, {}), tmp_path / "n") == []
 
 
 def test_an_expert_run_folder_gives_its_clip_grounded_as_in_training(tmp_path):

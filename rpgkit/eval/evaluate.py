@@ -483,19 +483,25 @@ def run_eval(
 
 
 def write_gating_summaries(ev: Evaluation, anchor: Path) -> list[Path]:
-    """``<anchor stem>_gating_<method>.png`` for each method whose transition trials report gate weights:
-    the first trial of every pair in one grid (:func:`~rpgkit.eval.plots.plot_gating_grid`)."""
-    per_method: dict[str, dict] = {}
+    """``<anchor stem>_gating_<method>.png`` for each method whose rollouts report gate weights: the first
+    trial of every transition pair in one grid (:func:`~rpgkit.eval.plots.plot_gating_grid`), or, for an
+    evaluation without transitions (Table I only), each skill's tracking rollout on the grid's diagonal."""
+    per_method: dict[str, dict[str, dict]] = {}
     for (method, kind, a, b, _i), r in ev.rollouts.items():
-        if kind != "tracking" and "gate_weights" in r.arrays:
-            per_method.setdefault(method, {})[(a, b)] = r
+        if "gate_weights" in r.arrays:
+            per_method.setdefault(method, {}).setdefault(kind, {})[(a, b)] = r
     out = []
-    for method, rollouts in per_method.items():
-        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in method)
-        out.append(plot_gating_grid(rollouts, anchor.with_name(f"{anchor.stem}_gating_{safe}.png"),
-                                    tuple(ev.skills), title=f"{method}: gate weights at the switch "
-                                    "(expert of a blue, of b red; upper body solid, lower dashed)"))
+    for method, by_kind in per_method.items():
+        transitions = {k: r for kind, rs in by_kind.items() if kind != "tracking" for k, r in rs.items()}
+        rollouts, what = (transitions, "at the switch") if transitions else (by_kind["tracking"], "on each clip")
+        out.append(plot_gating_grid(rollouts, anchor.with_name(f"{anchor.stem}_gating_{_file_stem(method)}.png"),
+                                    tuple(ev.skills), title=f"{method}: gate weights {what} (expert of a "
+                                    "blue, of b red; upper body solid, lower dashed)"))
     return out
+
+
+def _file_stem(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
 
 
 def write_plots(ev: Evaluation, folder: str | Path, tracking: bool = True) -> list[Path]:
@@ -506,7 +512,7 @@ def write_plots(ev: Evaluation, folder: str | Path, tracking: bool = True) -> li
     out = []
     for (method, kind, a, b, _i), r in ev.rollouts.items():
         stem = f"{method}_{a}" if kind == "tracking" else f"{method}_{a}_to_{b}"
-        stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem)
+        stem = _file_stem(stem)
         label = f"{method}: {a}"
         if kind != "tracking":
             label += f" -> {b} at {r.schedule.switch_times[0]:.2f} s"
