@@ -115,8 +115,8 @@ def plot_gating_grid(rollouts: dict[tuple[str, str], object], path: str | Path, 
     cols = [b for b in names if any(k[1] == b for k in rollouts)]
     if not rows or not cols:
         raise ValueError("no rollout with gate weights to plot")
-    fig, axes = plt.subplots(len(rows), len(cols), figsize=(2.9 * len(cols), 1.9 * len(rows)),
-                             sharey=True, squeeze=False)
+    fig, axes = plt.subplots(len(rows), len(cols), figsize=(2.9 * len(cols), 2.1 * len(rows)),
+                             sharey=True, squeeze=False, layout="constrained")  # titles clear of the ticks
     for i, a in enumerate(rows):
         for j, b in enumerate(cols):
             ax = axes[i, j]
