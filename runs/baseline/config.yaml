@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 177
+  iterations: 1557
   seed: 7
   device: cpu
   sim_backend: cpu
@@ -14,10 +14,12 @@ config:
     gains: pbhc
     default_pose: pbhc
     self_collision: true
+    sim_dt: 0.005
     decimation: 4
     num_threads: 1
     tilt_limit: 0.75
     height_limit: 0.3
+    fall_height: 0.35
     body_dist_start: 1.5
     body_dist_min: 0.3
     body_dist_degree: 2.5e-05
@@ -48,6 +50,15 @@ config:
     p_trans: 0.005
     p_jump: 0.01
     max_jump: 5
+    target_sampling: uniform
+    target_uniform_share: 0.3
+    target_ema: 0.002
+    target_floor: 0.02
+    switch_grace: 0.0
+    switch_timing: uniform
+    switch_timing_bin_s: 0.5
+    switch_timing_max_scale: 4.0
+    hold_target: false
   sampling:
     mode: adaptive
     bin_s: 1.0
@@ -167,4 +178,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: ced8432
+git_revision: 066f537-dirty
