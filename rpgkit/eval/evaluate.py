@@ -486,14 +486,14 @@ def write_gating_summaries(ev: Evaluation, anchor: Path) -> list[Path]:
     """``<anchor stem>_gating_<method>.png`` for each method whose rollouts report gate weights: the first
     trial of every transition pair in one grid (:func:`~rpgkit.eval.plots.plot_gating_grid`), or, for an
     evaluation without transitions (Table I only), each skill's tracking rollout on the grid's diagonal."""
-    per_method: dict[str, dict[str, dict]] = {}
+    per_method: dict[str, tuple[dict, dict]] = {}  # method -> (transition rollouts, tracking rollouts) by (a, b)
     for (method, kind, a, b, _i), r in ev.rollouts.items():
         if "gate_weights" in r.arrays:
-            per_method.setdefault(method, {}).setdefault(kind, {})[(a, b)] = r
+            switches, clips = per_method.setdefault(method, ({}, {}))
+            (clips if kind == "tracking" else switches)[(a, b)] = r
     out = []
-    for method, by_kind in per_method.items():
-        transitions = {k: r for kind, rs in by_kind.items() if kind != "tracking" for k, r in rs.items()}
-        rollouts, what = (transitions, "at the switch") if transitions else (by_kind["tracking"], "on each clip")
+    for method, (switches, clips) in per_method.items():
+        rollouts, what = (switches, "at the switch") if switches else (clips, "on each clip")
         out.append(plot_gating_grid(rollouts, anchor.with_name(f"{anchor.stem}_gating_{_file_stem(method)}.png"),
                                     tuple(ev.skills), title=f"{method}: gate weights {what} (expert of a "
                                     "blue, of b red; upper body solid, lower dashed)"))
