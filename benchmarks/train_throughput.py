@@ -59,10 +59,14 @@ CONFIGS: dict[str, tuple[dict, int]] = {
         dict(fused_adam=True, overlap=True, num_steps_per_env=96, num_mini_batches=2), 1),
 }
 
-# name -> GatingConfig.ppo overrides (the gate's rsl-rl PPO; fused Adam is its default)
-GATING_CONFIGS: dict[str, dict] = {
-    "gating (train gating, 4 frozen experts)": {},
-    "gating, overlap": {"overlap": True},
+# name -> (GatingConfig.ppo overrides, physics threads); fused Adam is the gate's default
+GATING_CONFIGS: dict[str, tuple[dict, int]] = {
+    "gating (train gating, 4 frozen experts)": ({}, 2),
+    "gating, overlap": ({"overlap": True}, 2),
+    # the update is matmul-bound (5 epochs of the 719-input gate, twice per sample for the smoothness
+    # loss, and a 512-256-128 critic): bf16 halves it, so overlap can hide it behind the collection
+    "gating, overlap + bf16": ({"overlap": True, "mixed_precision": True}, 2),
+    "gating, overlap + bf16, physics 1 thread": ({"overlap": True, "mixed_precision": True}, 1),
 }
 
 
@@ -167,7 +171,7 @@ def measure_gating(name: str, ppo: dict, worlds: int, iterations: int, threads: 
     """Real ``GatingRunner`` iterations over the committed experts (``ppo``: GatingConfig.ppo overrides)."""
     from rpgkit.train.gating_runner import GatingConfig, GatingRunner, build_gating_env
 
-    d = {"num_envs": worlds, "save_interval": 10**6, **({"ppo": ppo} if ppo else {})}
+    d = {"num_envs": worlds, "save_interval": 10**6, "physics_threads": threads, **({"ppo": ppo} if ppo else {})}
     cfg = GatingConfig.from_dict(d)
     env, policy, cks, motions = build_gating_env(GATE_EXPERTS, cfg)[:4]
     with tempfile.TemporaryDirectory() as tmp:
@@ -221,10 +225,10 @@ def main() -> int:
         r = measure_experts(name, ppo, threads, args.worlds, args.iterations, lib)
         results.append(r)
         _print(r)
-    for name, ppo in GATING_CONFIGS.items():
+    for name, (ppo, threads) in GATING_CONFIGS.items():
         if picks and not any(p in name for p in picks):
             continue
-        r = measure_gating(name, ppo, args.gate_worlds, args.iterations, 2)
+        r = measure_gating(name, ppo, args.gate_worlds, args.iterations, threads)
         results.append(r)
         _print(r)
     base = next((r for r in results if r["name"].startswith("before")), None)

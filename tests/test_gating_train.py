@@ -247,6 +247,22 @@ def test_the_gate_tracks_the_clips_grounded_as_its_experts_were_trained(expert_r
         env.close()
 
 
+def test_physics_threads_override_the_expert_runs_and_default_to_them(expert_run):
+    """``physics_threads`` sets the gating env's simulation threads (1 leaves a core to an overlapped update);
+    unset, the env keeps the expert run's ``env.num_threads``."""
+    from rpgkit.train.gating_runner import build_gating_env
+
+    stored = yaml.safe_load((expert_run / "config.yaml").read_text())["config"].get("env", {}).get("num_threads")
+    for threads, expected in ((None, stored), (1, 1), (2, 2)):
+        env = build_gating_env(expert_run, _cfg(physics_threads=threads))[0]
+        try:
+            assert env.cfg.env.num_threads == expected
+            if expected is not None:
+                assert env.sim.num_threads == expected
+        finally:
+            env.close()
+
+
 def test_a_gate_stores_its_experts_motions_relative_to_its_own_folder(expert_run, tmp_path):
     """An expert run stores its motions relative to itself (as `rpgkit train experts` does); the gate's
     config.yaml must re-store them relative to the gate's folder, not as the absolute path they resolved to."""

@@ -252,6 +252,8 @@ class GatingConfig:
             ever sees blends of expert actions, never joint-space noise); ``overlap`` / ``fused_adam`` as
             for the experts.
         rewards: the gating env's reward (weights: the paper's w^g column of the term table).
+        physics_threads: simulation threads of the gating env; ``None`` keeps the expert run's
+            ``env.num_threads``. With ``ppo.overlap`` on two cores, 1 leaves the other core to the update.
     """
 
     num_envs: int = 64
@@ -264,6 +266,7 @@ class GatingConfig:
     task_reward_weight: float = 2.0
     ppo: PPOConfig = field(default_factory=lambda: GATING_PPO)
     rewards: RewardConfig = field(default_factory=lambda: RewardConfig(weights=gating_weights()))
+    physics_threads: int | None = None
 
     def to_dict(self) -> dict:
         return _to_plain(dataclasses.asdict(self))

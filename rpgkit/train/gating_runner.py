@@ -26,6 +26,7 @@ bundle: gate + experts + reference motions + training state for ``--resume``), `
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -538,6 +539,8 @@ def build_gating_env(experts_dir: str | os.PathLike, cfg: GatingConfig, motions=
         device=cfg.device,
         rewards=cfg.rewards,
     )
+    if cfg.physics_threads is not None:
+        tcfg = tcfg.replace(env=dataclasses.replace(tcfg.env, num_threads=cfg.physics_threads))
     env = TrackingEnv(lib, tcfg)
     if env.obs_layout["policy"] != [tuple(x) for x in policy.obs_layout["policy"]]:
         raise RpgkitError(
