@@ -18,7 +18,8 @@ from rpgkit.errors import RpgkitError
 _POSITIVE, _NON_NEGATIVE, _FRACTION = (0.0, None, False), (0.0, None, True), (0.0, 1.0, True)
 RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     **{k: (1, None, True) for k in ("num_envs", "save_interval", "torch_threads", "decimation", "num_threads",
-                                     "num_steps_per_env", "num_learning_epochs", "num_mini_batches")},
+                                     "physics_threads", "num_steps_per_env", "num_learning_epochs",
+                                     "num_mini_batches")},
     **{k: _POSITIVE for k in ("learning_rate", "critic_learning_rate", "init_noise_std", "clip_param",
                               "max_grad_norm", "desired_kl", "sim_dt", "friction", "action_clip",
                               "curriculum_up_len", "curriculum_down_len")},

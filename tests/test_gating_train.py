@@ -261,6 +261,8 @@ def test_physics_threads_override_the_expert_runs_and_default_to_them(expert_run
                 assert env.sim.num_threads == expected
         finally:
             env.close()
+    with pytest.raises(RpgkitError, match=r"gating.yaml: field 'physics_threads' = 0 must be >= 1"):
+        GatingConfig.from_dict({"physics_threads": 0}, "gating.yaml")
 
 
 def test_a_gate_stores_its_experts_motions_relative_to_its_own_folder(expert_run, tmp_path):
