@@ -1,7 +1,7 @@
 config:
   robot: g1_23dof
   num_envs: 256
-  iterations: 1300
+  iterations: 1747
   seed: 10
   device: cpu
   sim_backend: cpu
@@ -182,4 +182,4 @@ skills:
 - sword
 - kick
 motions: ../../datasets/manifests/rpg_fight_clean.yaml
-git_revision: 215d0af
+git_revision: efdd6bb
